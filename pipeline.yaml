@@ -1,0 +1,72 @@
+# The study as a DAG. The engine (src/graftbench/engine) reads this file; it knows nothing else
+# about the science. Per stage:
+#   entry    module:function called with a StageContext
+#   needs    upstream stages (their output folders arrive as ctx.inputs)
+#   params   dotted profile keys the stage reads; "{axis}" takes the matrix cell's value, so a cell
+#            depends only on its own backbone's/encoder's settings
+#   files    repo-relative globs whose contents are part of the stage's cache key
+#   outputs  files the stage must write (checked before anything is published)
+#   matrix   name of a cell list under the profile's `matrix:`; one cache entry per cell
+#   publish  outputs copied to results/<profile>/ (stable paths for people and scripts)
+#   planned  declared, not implemented yet: `graftbench run` stops before it and says so
+version: 1
+stages:
+  fetch:
+    description: every suite as a hash-verified LeRobotDataset (hub at a pinned revision, a local copy, or synthetic)
+    entry: graftbench.stages.fetch:run
+    params: [data]
+    files: [data_hashes/*.json]
+    outputs: [datasets.json]
+
+  split:
+    description: episode-level train/val split, T-step window starts, training-only normalisation statistics
+    entry: graftbench.stages.split:run
+    needs: [fetch]
+    params: [split]
+    outputs: [split.json]
+    publish: [split.json]
+
+  frames:
+    description: pre-decoded uint8 frame cache at the unified 224x224 bilinear resize (memory-mapped)
+    entry: graftbench.stages.frames:run
+    needs: [fetch]
+    params: [frames, data.features.cameras]
+    outputs: [frames.json]
+
+  train:
+    description: one projector (or LoRA / pooling head) training run per matrix cell
+    entry: graftbench.stages.train:run
+    needs: [split, frames]
+    params: [train, "backbones.{backbone}"]
+    matrix: runs
+    planned: true
+
+  evaluate:
+    description: offline action MSE / L1 on the validation windows, one results row per run
+    entry: graftbench.stages.evaluate:run
+    needs: [train, split, frames]
+    params: [evaluate]
+    matrix: runs
+    planned: true
+
+  controls:
+    description: zero-image, shuffled-image and native-through-interface sanity controls
+    entry: graftbench.stages.controls:run
+    needs: [evaluate]
+    params: [evaluate]
+    planned: true
+
+  stats:
+    description: tables, rank statistics, bootstrap intervals, figures (from the results log only)
+    entry: graftbench.stages.stats:run
+    needs: [evaluate, controls]
+    params: [stats]
+    planned: true
+
+  paper:
+    description: the LaTeX report built with latexmk from the generated tables and figures
+    entry: graftbench.stages.paper:run
+    needs: [stats]
+    files: [paper/*.tex]
+    params: [stats]
+    planned: true

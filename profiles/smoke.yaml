@@ -1,0 +1,69 @@
+# The embedded default: runs on a CPU with no downloads, through the same code path as the paper
+# profile. Suites are synthetic (known truth, LeRobotDataset v3.0 format); backbones are tiny,
+# locally generated configs of lerobot's real SmolVLAPolicy / PI05Policy with random weights;
+# encoders are timm's real architectures with pretrained=False. Its numbers test the machinery:
+# random-weight rankings mean nothing about the encoders.
+name: smoke
+description: embedded default (synthetic suites, tiny random-weight backbones, CPU)
+
+data:
+  source: null
+  features:
+    cameras: [observation.images.image, observation.images.wrist_image]
+    state_dim: 8
+    action_dim: 7
+    fps: 10
+  suites:
+    spatial:
+      kind: synthetic
+      generator: synthetic_spatial
+      episodes: 16
+      length: [56, 64]
+      image_size: 128
+      seed: 0
+      manifest: data_hashes/synthetic_spatial.json
+    object:
+      kind: synthetic
+      generator: synthetic_object
+      episodes: 16
+      length: [56, 64]
+      image_size: 128
+      seed: 1
+      manifest: data_hashes/synthetic_object.json
+
+split:
+  val_fraction: 0.2
+  seed: 0
+  chunk: 50
+  window_rule: full_chunk
+
+frames:
+  size: 224
+
+train:
+  steps: 20
+  optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
+  lora_rank: 8
+  checkpoint_every: 10
+  precision: {cuda: bf16, cpu: fp32}
+
+backbones:
+  smolvla: {variant: tiny, batch: {micro: 8, accumulation: 1}, pool_grid: 8}
+  pi05: {variant: tiny, batch: {micro: 2, accumulation: 4}, pool_grid: 16}
+
+evaluate:
+  sampling_seed: 1234
+
+stats:
+  bootstrap: {resamples: 1000, seed: 0}
+
+matrix:
+  runs:
+    - {protocol: P1}
+    - {protocol: native}
+    - {protocol: [native_through_interface, zero_image, shuffled_image]}
+    - {protocol: P2}
+    - {protocol: [avgpool_ablation, attnpool, perceiver]}
+
+freeze_overrides:
+  steps: CPU smoke run; the frozen 2,000 steps take ~9 GPU-minutes per SmolVLA run

@@ -1,0 +1,1 @@
+"""Data: fetch (hub or synthetic), manifests, episode split, windows, statistics, frame cache."""

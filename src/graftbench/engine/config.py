@@ -1,0 +1,308 @@
+"""Loading and validating the three files the engine reads: pipeline.yaml, a profile, freeze.yaml.
+
+Every problem is a ConfigError naming the file and the field, raised before anything runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+
+STAGE_FIELDS = {
+    "entry": str,          # "package.module:function", called with a StageContext
+    "description": str,
+    "needs": list,         # upstream stage names
+    "params": list,        # dotted profile keys; "{axis}" is replaced by the cell's value
+    "files": list,         # globs (repo-relative) whose contents the stage depends on
+    "outputs": list,       # files the stage must write into its output folder
+    "matrix": str,         # name of a cell list under the profile's `matrix:`
+    "publish": list,       # outputs copied to results/<profile>/ after each run
+    "planned": bool,       # declared but not implemented yet: the run stops before it
+}
+PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
+FREEZE_FIELDS = {
+    "study": str, "frozen_at": str, "backbones": list, "suites": list, "encoders": list, "seeds": dict,
+    "metric": dict, "protocols": dict, "protocol_constants": dict, "bindings": dict,
+}
+FREEZE_AXES = ("backbone", "suite", "encoder", "seed", "protocol")
+_PLACEHOLDER = re.compile(r"\{(\w+)\}")
+
+
+def _load_yaml(path: Path) -> dict:
+    if not path.is_file():
+        raise ConfigError(path, "", "file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else ""
+        raise ConfigError(path, where, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, "", "top level must be a mapping")
+    return data
+
+
+def _type_name(t: type) -> str:
+    return {str: "a string", list: "a list", dict: "a mapping", bool: "true/false"}.get(t, t.__name__)
+
+
+def _check_type(file: Path, field: str, value: Any, expected: type) -> None:
+    if not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+        raise ConfigError(file, field, f"must be {_type_name(expected)}, got {type(value).__name__} {value!r}")
+
+
+def get_path(data: dict, dotted: str, file: Path | str = "", field: str = "") -> Any:
+    """Value at a dotted key ("train.optimizer.lr"); a missing key is a ConfigError naming it."""
+    node: Any = data
+    for i, part in enumerate(dotted.split(".")):
+        if not isinstance(node, dict) or part not in node:
+            have = sorted(node) if isinstance(node, dict) else []
+            prefix = ".".join(dotted.split(".")[:i]) or "top level"
+            raise ConfigError(file, field or dotted, f"missing key '{dotted}' (under {prefix}: {have})",
+                              f"add '{dotted}' to {file}")
+        node = node[part]
+    return node
+
+
+def has_path(data: dict, dotted: str) -> bool:
+    try:
+        get_path(data, dotted)
+        return True
+    except ConfigError:
+        return False
+
+
+@dataclasses.dataclass(frozen=True)
+class StageSpec:
+    name: str
+    entry: str
+    description: str = ""
+    needs: tuple[str, ...] = ()
+    params: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+    matrix: str | None = None
+    publish: tuple[str, ...] = ()
+    planned: bool = False
+
+    @property
+    def module(self) -> str:
+        return self.entry.split(":", 1)[0]
+
+
+@dataclasses.dataclass
+class Pipeline:
+    path: Path
+    stages: dict[str, StageSpec]
+
+    def order(self) -> list[str]:
+        """Stages in dependency order (declaration order breaks ties). Cycles are rejected at load."""
+        done: list[str] = []
+        seen: set[str] = set()
+
+        def visit(name: str) -> None:
+            if name in seen:
+                return
+            for up in self.stages[name].needs:
+                visit(up)
+            seen.add(name)
+            done.append(name)
+
+        for name in self.stages:
+            visit(name)
+        return done
+
+    def upstream_closure(self, targets: list[str]) -> list[str]:
+        keep: set[str] = set()
+
+        def visit(name: str) -> None:
+            if name not in keep:
+                keep.add(name)
+                for up in self.stages[name].needs:
+                    visit(up)
+
+        for t in targets:
+            visit(t)
+        return [s for s in self.order() if s in keep]
+
+    def downstream_of(self, name: str) -> list[str]:
+        out = [name]
+        for s in self.order():
+            if s not in out and any(u in out for u in self.stages[s].needs):
+                out.append(s)
+        return out
+
+
+def load_pipeline(path: Path) -> Pipeline:
+    data = _load_yaml(path)
+    unknown = set(data) - {"stages", "version"}
+    if unknown:
+        raise ConfigError(path, sorted(unknown)[0], "unknown top-level key", "only 'stages' and 'version' are read")
+    raw = data.get("stages")
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError(path, "stages", "must be a non-empty mapping of stage name -> spec")
+    stages: dict[str, StageSpec] = {}
+    for name, spec in raw.items():
+        where = f"stages.{name}"
+        if not isinstance(spec, dict):
+            raise ConfigError(path, where, "must be a mapping")
+        for key, value in spec.items():
+            if key not in STAGE_FIELDS:
+                raise ConfigError(path, f"{where}.{key}", "unknown key", f"known keys: {sorted(STAGE_FIELDS)}")
+            _check_type(path, f"{where}.{key}", value, STAGE_FIELDS[key])
+            if STAGE_FIELDS[key] is list:
+                for i, item in enumerate(value):
+                    _check_type(path, f"{where}.{key}[{i}]", item, str)
+        if "entry" not in spec:
+            raise ConfigError(path, f"{where}.entry", "missing", "give 'package.module:function'")
+        if not re.fullmatch(r"[\w.]+:\w+", spec["entry"]):
+            raise ConfigError(path, f"{where}.entry", f"'{spec['entry']}' is not 'package.module:function'")
+        stages[name] = StageSpec(name=name, **{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+    for name, st in stages.items():
+        for up in st.needs:
+            if up not in stages:
+                raise ConfigError(path, f"stages.{name}.needs", f"unknown stage '{up}'", f"stages are {sorted(stages)}")
+    _reject_cycles(path, stages)
+    return Pipeline(path=path, stages=stages)
+
+
+def _reject_cycles(path: Path, stages: dict[str, StageSpec]) -> None:
+    state: dict[str, int] = {}  # 1 = on the stack, 2 = done
+
+    def visit(name: str, stack: list[str]) -> None:
+        if state.get(name) == 2:
+            return
+        if state.get(name) == 1:
+            cycle = stack[stack.index(name):] + [name]
+            raise ConfigError(path, f"stages.{name}.needs", "dependency cycle " + " -> ".join(cycle),
+                              "remove one of these 'needs' entries")
+        state[name] = 1
+        for up in stages[name].needs:
+            visit(up, stack + [name])
+        state[name] = 2
+
+    for name in stages:
+        visit(name, [])
+
+
+@dataclasses.dataclass
+class Profile:
+    path: Path
+    name: str
+    data: dict
+
+    def get(self, dotted: str, field: str = "") -> Any:
+        return get_path(self.data, dotted, self.path, field)
+
+
+def load_profile(path: Path, pipeline: Pipeline) -> Profile:
+    data = _load_yaml(path)
+    for key, expected in PROFILE_ENGINE_KEYS.items():
+        if key in data:
+            _check_type(path, key, data[key], expected)
+    read = {p.split(".", 1)[0] for st in pipeline.stages.values() for p in st.params}
+    for key in data:
+        if key not in PROFILE_ENGINE_KEYS and key not in read:
+            raise ConfigError(path, key, "unknown key: no stage in pipeline.yaml reads it",
+                              f"remove it, or add it to a stage's params; read keys are {sorted(read)}")
+    for name, st in pipeline.stages.items():
+        for p in st.params:
+            if not _PLACEHOLDER.search(p):
+                get_path(data, p, path, f"{p} (read by stage '{name}')")
+        if st.matrix is not None:
+            blocks = get_path(data, f"matrix.{st.matrix}", path, f"matrix.{st.matrix} (stage '{name}')")
+            if not isinstance(blocks, list) or not all(isinstance(b, dict) for b in blocks):
+                raise ConfigError(path, f"matrix.{st.matrix}", "must be a list of mappings (axis -> values)")
+    return Profile(path=path, name=str(data.get("name", path.stem)), data=data)
+
+
+@dataclasses.dataclass
+class Freeze:
+    path: Path
+    data: dict
+
+    def allowed(self, protocol: str, axis: str, encoder: str | None = None) -> list:
+        """Pre-registered values of one axis for one protocol (the seed rule depends on the encoder)."""
+        proto = self.data["protocols"][protocol] or {}
+        restricted = proto.get(axis + "s")  # protocols restrict by the plural key: encoders, seeds...
+        if restricted is not None:
+            return list(self.data["encoders"]) if restricted == "pool" else list(restricted)
+        if axis == "encoder":
+            return list(self.data["encoders"])
+        if axis == "seed":
+            seeds = list(self.data["seeds"]["primary"])
+            rob = self.data["seeds"].get("robustness") or {}
+            if encoder is None or encoder in rob.get("encoders", []):
+                if protocol in rob.get("protocols", [protocol]):
+                    seeds += [s for s in rob.get("seeds", []) if s not in seeds]
+            return seeds
+        return list(self.data[axis + "s"])
+
+    def violation(self, cell: dict) -> str | None:
+        """Why a cell is outside the freeze list, or None if it is pre-registered."""
+        if not any(a in cell for a in FREEZE_AXES):
+            return None  # not a study cell (e.g. an engine test matrix)
+        protocol = cell.get("protocol", "P1")
+        if protocol not in self.data["protocols"]:
+            return f"protocol '{protocol}' is not pre-registered ({sorted(self.data['protocols'])})"
+        for axis in ("backbone", "suite", "encoder", "seed"):
+            if axis in cell:
+                allowed = self.allowed(protocol, axis, cell.get("encoder"))
+                if cell[axis] not in allowed:
+                    return f"{axis}={cell[axis]} is not pre-registered for protocol {protocol} (allowed: {allowed})"
+        return None
+
+
+def load_freeze(path: Path) -> Freeze:
+    data = _load_yaml(path)
+    for key, value in data.items():
+        if key not in FREEZE_FIELDS:
+            raise ConfigError(path, key, "unknown key", f"known keys: {sorted(FREEZE_FIELDS)}")
+        _check_type(path, key, value, FREEZE_FIELDS[key])
+    for key in ("backbones", "suites", "encoders", "seeds", "metric", "protocols"):
+        if key not in data:
+            raise ConfigError(path, key, "missing", "the pre-registration must list it")
+    if "primary" not in data["seeds"]:
+        raise ConfigError(path, "seeds.primary", "missing")
+    for name, proto in data["protocols"].items():
+        if proto is not None and not isinstance(proto, dict):
+            raise ConfigError(path, f"protocols.{name}", "must be a mapping of axis restrictions or empty")
+    return Freeze(path=path, data=data)
+
+
+def check_bindings(freeze: Freeze, profile: Profile) -> list[dict]:
+    """Compare the profile's protocol values with the frozen constants.
+
+    A difference is an error unless the profile declares it under ``freeze_overrides`` with a
+    reason; declared deviations are returned so that every artifact can be stamped with them.
+    """
+    overrides = profile.data.get("freeze_overrides", {}) or {}
+    deviations = []
+    for const, profile_key in (freeze.data.get("bindings") or {}).items():
+        frozen = get_path(freeze.data["protocol_constants"], const, freeze.path, f"protocol_constants.{const}")
+        actual = profile.get(profile_key, f"{profile_key} (bound to freeze constant {const})")
+        if actual == frozen:
+            continue
+        if const not in overrides:
+            raise ConfigError(profile.path, profile_key,
+                              f"{actual!r} differs from the frozen {const}={frozen!r} in {freeze.path.name}",
+                              f"use the frozen value, or declare 'freeze_overrides: {{{const}: <reason>}}'")
+        deviations.append({"constant": const, "frozen": frozen, "profile": actual, "reason": overrides[const]})
+    for const in overrides:
+        if const not in (freeze.data.get("bindings") or {}):
+            raise ConfigError(profile.path, f"freeze_overrides.{const}", "not a bound freeze constant",
+                              f"bound constants: {sorted(freeze.data.get('bindings') or {})}")
+    return deviations
+
+
+def placeholders(key: str) -> list[str]:
+    return _PLACEHOLDER.findall(key)
+
+
+def fill(key: str, cell: dict | None) -> str:
+    return _PLACEHOLDER.sub(lambda m: str((cell or {})[m.group(1)]), key)

@@ -1,0 +1,105 @@
+"""Where nodes run: in this process (`local`) or as SLURM array jobs through submitit (`slurm`).
+
+Both call the same `Workspace.execute`, which takes the node's lock in the shared store and
+publishes atomically, so a SLURM job and a local run can never corrupt each other's results.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .errors import ConfigError, StageFailed
+
+
+def make_executor(name: str, ws):
+    if name == "local":
+        return LocalExecutor(ws)
+    if name == "slurm":
+        return SlurmExecutor(ws)
+    raise ConfigError("--executor", name, "unknown executor", "use 'local' or 'slurm'")
+
+
+class LocalExecutor:
+    """Sequential, in this process: the simplest thing that is also the easiest to debug."""
+
+    def __init__(self, ws):
+        self.ws = ws
+
+    def run_nodes(self, todo, done, force=False, out=sys.stderr):
+        results = []
+        for node, comps, key in todo:
+            try:
+                results.append((self.ws.execute(node, comps, key, done, force=force, out=out), None))
+            except StageFailed as exc:
+                print(f"!! {exc}", file=out)
+                results.append((None, str(exc)))
+        return results
+
+
+def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, label: str, key: str,
+                 force: bool) -> dict:
+    """Entry point of one SLURM job: rebuild the workspace, check the key, run the node."""
+    from .runner import Workspace
+    ws = Workspace(Path(root), profile, Path(store_root), exploratory)
+    node = ws.node(label)
+    done: dict[str, dict] = {}  # the fresh upstream artifacts, as the submitter saw them
+    for name in ws.pipeline.upstream_closure([node.stage.name]):
+        for n in ws.nodes[name]:
+            if n.stage.name != node.stage.name:
+                ws._status(n, done)
+    comps, why = ws.components(node, done)
+    if comps is None:
+        raise StageFailed(label, f"inputs not available on the worker: {why}")
+    from .hashing import sha256_json
+    if sha256_json(comps) != key:
+        raise StageFailed(label, "the worker computed a different cache key (code or config differs from the submitter's)")
+    return ws.execute(node, comps, key, done, force=force)
+
+
+class SlurmExecutor:
+    """One array job per wave of ready nodes; a failed node is retried once, then reported by name."""
+
+    def __init__(self, ws):
+        import submitit  # noqa: F401  (fail early with a clear import error)
+        self.ws = ws
+        self.settings = dict(ws.profile.data.get("executor", {}).get("slurm", {}) or {})
+
+    def _executor(self):
+        import submitit
+        folder = self.ws.store.root / "slurm" / "%j"
+        ex = submitit.AutoExecutor(folder=str(folder), cluster="slurm")
+        s = self.settings
+        params = {"timeout_min": int(s.get("timeout_min", 60)), "slurm_partition": s.get("partition"),
+                  "mem_gb": s.get("mem_gb"), "cpus_per_task": s.get("cpus_per_task"),
+                  "gpus_per_node": s.get("gpus_per_node"), "slurm_array_parallelism": s.get("array_parallelism")}
+        ex.update_parameters(name=f"graftbench-{self.ws.profile.name}",
+                             **{k: v for k, v in params.items() if v is not None})
+        return ex
+
+    def run_nodes(self, todo, done, force=False, out=sys.stderr):
+        results: dict[int, tuple] = {}
+        pending = list(range(len(todo)))
+        for attempt in (1, 2):
+            if not pending:
+                break
+            ex = self._executor()
+            jobs = []
+            with ex.batch():
+                for i in pending:
+                    node, comps, key = todo[i]
+                    jobs.append((i, ex.submit(run_node_job, str(self.ws.root), str(self.ws.profile_path),
+                                              str(self.ws.store.root), self.ws.exploratory, node.label, key, force)))
+            print(f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
+                  f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}", file=out, flush=True)
+            failed = []
+            for i, job in jobs:
+                try:
+                    results[i] = (job.result(), None)
+                    print(f"<< {todo[i][0].label}: job {job.job_id} done", file=out)
+                except Exception as exc:  # submitit wraps the worker's exception
+                    msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+                    print(f"!! {todo[i][0].label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
+                    results[i] = (None, f"job {job.job_id}: {msg}")
+                    failed.append(i)
+            pending = failed
+        return [results[i] for i in range(len(todo))]

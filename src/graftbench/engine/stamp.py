@@ -1,0 +1,48 @@
+"""Provenance stamped into every artifact: commit, tag, dirty flag, library versions, host."""
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import platform
+import socket
+import subprocess
+from pathlib import Path
+
+LIBRARIES = ("torch", "lerobot", "timm", "transformers")
+
+
+def _git(root: Path, *args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+@functools.lru_cache(maxsize=8)
+def git_stamp(root: Path) -> dict:
+    """{commit, describe, dirty}; `describe` is the nearest tag (``git describe --tags --always``)."""
+    commit = _git(root, "rev-parse", "HEAD")
+    status = _git(root, "status", "--porcelain", "--untracked-files=no")
+    return {
+        "commit": commit,
+        "describe": _git(root, "describe", "--tags", "--always", "--dirty") if commit else None,
+        "dirty": bool(status) if status is not None else None,
+    }
+
+
+@functools.lru_cache(maxsize=1)
+def library_versions() -> dict:
+    """Versions from installed metadata (no import: torch alone takes seconds to import)."""
+    out = {}
+    for name in LIBRARIES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    out["python"] = platform.python_version()
+    return out
+
+
+def host_stamp() -> dict:
+    return {"hostname": socket.gethostname(), "platform": platform.platform()}

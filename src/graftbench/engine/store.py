@@ -1,0 +1,177 @@
+"""The artifact store: one folder per cache key, published atomically, verified on reuse.
+
+Layout under the store root::
+
+    objects/<key>/out/...          the stage's files
+    objects/<key>/manifest.json    key, inputs and their digests, output digests, stamps
+    refs/<profile>/<stage>/<cell>.json   the key last published for that node (for `status`)
+    tmp/                           work folders of running stages (never read as results)
+    locks/<key>.lock               one writer per key, across processes
+    hashmemo.sqlite                file digests memoised by path/size/mtime/inode
+
+A stage writes into ``tmp/<key>-<pid>/out``; only after it returns are its files fsynced, hashed
+and the folder renamed into ``objects/`` in one step, so a killed stage leaves nothing behind that
+could be mistaken for a result.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Iterator
+
+from .hashing import HashMemo, canonical_json, sha256_text, tree_digests
+
+MANIFEST = "manifest.json"
+
+
+def _fsync_tree(root: Path) -> None:
+    for path in root.rglob("*"):
+        if path.is_file() and not path.is_symlink():
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+    for d in [root, *[p for p in root.rglob("*") if p.is_dir()]]:
+        fd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as f:
+        f.write(json.dumps(obj, indent=1, sort_keys=True, default=str))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class Store:
+    def __init__(self, root: Path):
+        self.root = Path(root)
+        for sub in ("objects", "refs", "tmp", "locks"):
+            (self.root / sub).mkdir(parents=True, exist_ok=True)
+        self.memo = HashMemo(self.root / "hashmemo.sqlite")
+
+    # ---- paths -------------------------------------------------------------------------------
+    def object_dir(self, key: str) -> Path:
+        return self.root / "objects" / key
+
+    def out_dir(self, key: str) -> Path:
+        return self.object_dir(key) / "out"
+
+    def ref_path(self, profile: str, stage: str, cell_id: str | None) -> Path:
+        return self.root / "refs" / profile / stage / f"{cell_id or '_'}.json"
+
+    # ---- manifests and refs ------------------------------------------------------------------
+    def manifest(self, key: str) -> dict | None:
+        path = self.object_dir(key) / MANIFEST
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:
+            return None
+
+    def read_ref(self, profile: str, stage: str, cell_id: str | None) -> dict | None:
+        path = self.ref_path(profile, stage, cell_id)
+        try:
+            return json.loads(path.read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+
+    def write_ref(self, profile: str, stage: str, cell_id: str | None, key: str) -> None:
+        write_json_atomic(self.ref_path(profile, stage, cell_id), {"key": key})
+
+    # ---- verification ------------------------------------------------------------------------
+    def verify(self, key: str, deep: bool = False) -> tuple[bool, str]:
+        """Do the files on disk match the manifest? `deep` re-hashes instead of trusting the memo."""
+        manifest = self.manifest(key)
+        if manifest is None:
+            return False, "no manifest"
+        out = self.out_dir(key)
+        if not out.is_dir():
+            return False, "output folder missing"
+        expected: dict = manifest["outputs"]
+        memo = None if deep else self.memo
+        actual = tree_digests(out, memo)
+        missing = sorted(set(expected) - set(actual))
+        extra = sorted(set(actual) - set(expected))
+        changed = sorted(p for p in expected if p in actual and actual[p] != expected[p])
+        if missing or extra or changed:
+            parts = []
+            if missing:
+                parts.append(f"missing {missing[:3]}")
+            if extra:
+                parts.append(f"unexpected {extra[:3]}")
+            if changed:
+                parts.append(f"content changed {changed[:3]}")
+            return False, "; ".join(parts)
+        return True, "ok"
+
+    # ---- writing -----------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def lock(self, key: str) -> Iterator[None]:
+        """Exclusive per-key lock (flock): a second process waits here, then finds the result."""
+        path = self.root / "locks" / f"{key}.lock"
+        with open(path, "w") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+    def new_workdir(self, key: str) -> Path:
+        work = self.root / "tmp" / f"{key}-{os.getpid()}-{time.monotonic_ns()}"
+        (work / "out").mkdir(parents=True)
+        return work
+
+    def publish(self, key: str, work: Path, manifest: dict) -> dict:
+        """Hash the outputs, write the manifest, fsync, and rename the work folder into place."""
+        manifest = dict(manifest, outputs=tree_digests(work / "out"))
+        with open(work / MANIFEST, "w") as f:
+            f.write(json.dumps(manifest, indent=1, sort_keys=True, default=str))
+        _fsync_tree(work)
+        final = self.object_dir(key)
+        if final.exists():  # a corrupt earlier copy: move it aside, never mix old and new files
+            shutil.rmtree(final.rename(final.with_name(f"{key}.corrupt-{time.monotonic_ns()}")), ignore_errors=True)
+        os.rename(work, final)
+        fd = os.open(final.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        # prime the memo so the next no-op run does not re-hash what was just written
+        for rel, sha in manifest["outputs"].items():
+            self.memo.remember(final / "out" / rel, sha)
+        return manifest
+
+    def clean_tmp(self) -> int:
+        """Remove work folders of stages that died (their per-key lock is free)."""
+        removed = 0
+        for work in (self.root / "tmp").iterdir():
+            key = work.name.split("-", 1)[0]
+            lock = self.root / "locks" / f"{key}.lock"
+            with open(lock, "w") as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    continue  # still being written by a live process
+                shutil.rmtree(work, ignore_errors=True)
+                removed += 1
+                fcntl.flock(f, fcntl.LOCK_UN)
+        return removed
+
+
+def manifest_inputs_digest(manifest: dict) -> str:
+    """The digest downstream stages depend on: the content of the outputs, not the key."""
+    return sha256_text(canonical_json(manifest["outputs"]))

@@ -1,0 +1,125 @@
+"""fetch: every suite of the profile, as a hash-verified LeRobotDataset folder.
+
+kind: hub        `huggingface_hub.snapshot_download(repo_type="dataset", revision=<pinned sha>)`,
+                 or an already-downloaded copy under `data.source` (offline machines);
+kind: synthetic  generated deterministically (graftbench.data.synthetic).
+Either way every file must match the suite's manifest in data_hashes/ (path, size, sha256), and the
+dataset must have the cameras, dims and fps the profile declares. Anything else raises, and the
+engine publishes nothing.
+
+Outputs: <dataset folder>/ per suite, datasets.json (suite -> folder, provenance, sizes),
+truth/<suite>.json for synthetic suites (the hidden variables that define their signal).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from ..data import hashes, lerobot_io, synthetic
+from ..engine.context import StageContext
+from ..engine.errors import ConfigError
+
+
+def run(ctx: StageContext) -> None:
+    suites = ctx.p("data.suites", dict)
+    expected = ctx.p("data.features", dict)
+    source = ctx.p("data.source")
+    index = {}
+    for suite, spec in suites.items():
+        field = f"data.suites.{suite}"
+        kind = spec.get("kind")
+        manifest_path = ctx.root / _required(ctx, spec, field, "manifest")
+        if kind == "synthetic":
+            folder, extra = _synthetic(ctx, suite, spec, field, manifest_path)
+        elif kind == "hub":
+            folder, extra = _hub(ctx, suite, spec, field, manifest_path, source)
+        else:
+            raise ConfigError(ctx.profile_path, f"{field}.kind", f"{kind!r} is not 'hub' or 'synthetic'")
+        doc = lerobot_io.check_features(ctx.out / folder, expected, ctx.profile_path, "data.features")
+        repo_id = spec.get("repo_id", f"local/{spec.get('generator')}")
+        eps = lerobot_io.episodes(ctx.out / folder, repo_id)
+        index[suite] = {"kind": kind, "folder": folder, "repo_id": repo_id, "manifest": str(manifest_path.relative_to(ctx.root)),
+                        "manifest_sha256": hashes.sha256_file(manifest_path), "episodes": len(eps),
+                        "frames": int(doc["total_frames"]), "fps": doc["fps"], "codebase_version": doc["codebase_version"],
+                        **extra}
+        ctx.log(f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)")
+    (ctx.out / "datasets.json").write_text(json.dumps(index, indent=1, sort_keys=True))
+
+
+def _required(ctx, spec: dict, field: str, key: str):
+    if spec.get(key) in (None, ""):
+        raise ConfigError(ctx.profile_path, f"{field}.{key}", "missing")
+    return spec[key]
+
+
+def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path):
+    name = _required(ctx, spec, field, "generator")
+    if name not in synthetic.GENERATORS:
+        raise ConfigError(ctx.profile_path, f"{field}.generator", f"unknown generator {name!r}",
+                          f"one of {sorted(synthetic.GENERATORS)}")
+    params = {k: spec[k] for k in ("episodes", "length", "image_size", "seed") if k in spec}
+    manifest = hashes.load_manifest(manifest_path)
+    if manifest.get("params") != params:
+        raise ConfigError(ctx.profile_path, field,
+                          f"generation parameters {params} differ from {manifest.get('params')} recorded in {manifest_path}",
+                          "restore them, or regenerate the manifest: graftbench hash-data DIR --out " + str(manifest_path))
+    truth = synthetic.generate_in_subprocess(name, ctx.out, params["episodes"], tuple(params["length"]),
+                                             params["image_size"], params["seed"])
+    _verify_or_keep(ctx, ctx.out / name, manifest_path)
+    (ctx.out / "truth").mkdir(exist_ok=True)
+    (ctx.out / "truth" / f"{suite}.json").write_text(json.dumps(truth))
+    return name, {"generator": name, "params": params}
+
+
+def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path, source):
+    repo_id = _required(ctx, spec, field, "repo_id")
+    revision = spec.get("revision")
+    if not revision:
+        raise ConfigError(ctx.profile_path, f"{field}.revision", "not pinned",
+                          f"set it to the dataset commit sha (huggingface_hub.HfApi().dataset_info('{repo_id}').sha) "
+                          f"and write {manifest_path} from that copy with `graftbench hash-data`")
+    manifest = hashes.load_manifest(manifest_path)
+    if manifest.get("revision") != revision or manifest.get("repo_id") != repo_id:
+        raise ConfigError(ctx.profile_path, f"{field}.revision",
+                          f"{repo_id}@{revision} but {manifest_path} describes "
+                          f"{manifest.get('repo_id')}@{manifest.get('revision')}", "pin the revision the manifest was made from")
+    if source:
+        src = Path(source).expanduser() / repo_id
+        if not src.is_dir():
+            raise ConfigError(ctx.profile_path, "data.source", f"{src} does not exist",
+                              f"place a copy of {repo_id}@{revision} there (e.g. huggingface-cli download)")
+    else:
+        from huggingface_hub import snapshot_download
+        src = Path(snapshot_download(repo_id=repo_id, repo_type="dataset", revision=revision))
+    folder = repo_id.replace("/", "__")
+    _link_tree(src, ctx.out / folder)
+    _verify_or_keep(ctx, ctx.out / folder, manifest_path)
+    return folder, {"revision": revision, "source": str(src)}
+
+
+def _link_tree(src: Path, dest: Path) -> None:
+    """Hard-link (same filesystem: free, shares inodes) or copy every file; hub snapshots are symlinks."""
+    for path in sorted(src.rglob("*")):
+        if not path.is_file() or any(part.startswith(".") for part in path.relative_to(src).parts):
+            continue
+        target = dest / path.relative_to(src)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        real = path.resolve()
+        try:
+            os.link(real, target)
+        except OSError:
+            shutil.copy2(real, target)
+
+
+def _verify_or_keep(ctx: StageContext, folder: Path, manifest_path: Path) -> None:
+    try:
+        hashes.verify_against(folder, manifest_path)
+    except hashes.DataIntegrityError as exc:
+        kept = ctx.root / ".graftbench" / "rejected" / f"{folder.name}-{time.strftime('%Y%m%dT%H%M%S')}"
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(folder), kept)
+        raise hashes.DataIntegrityError(f"{exc}. The rejected copy is kept at {kept} for inspection "
+                                        f"(not cached)") from None

@@ -1,0 +1,24 @@
+"""frames: the pre-decoded, memory-mapped uint8 frame cache of every suite (see data.frame_cache).
+
+Depends on fetch only (the cache holds every frame; the split selects rows), so changing the
+split never re-decodes images. Output: <suite>/ cache folders and frames.json.
+"""
+from __future__ import annotations
+
+import json
+
+from ..data import frame_cache
+from ..engine.context import StageContext
+
+
+def run(ctx: StageContext) -> None:
+    datasets = json.loads((ctx.inputs["fetch"] / "datasets.json").read_text())
+    size = ctx.p("frames.size", int)
+    cameras = ctx.p("data.features.cameras", list)
+    index = {}
+    for suite, info in sorted(datasets.items()):
+        meta = frame_cache.build(ctx.inputs["fetch"] / info["folder"], info["repo_id"], cameras, size,
+                                 ctx.out / suite, progress=lambda it, desc: ctx.progress(it, f"{suite} {desc}"))
+        index[suite] = {"folder": suite, "frames": meta["frames"], "size": size, "cameras": cameras}
+        ctx.log(f"{suite}: cached {meta['frames']} frames x {len(cameras)} cameras at {size}x{size}")
+    (ctx.out / "frames.json").write_text(json.dumps(index, indent=1, sort_keys=True))
