@@ -267,7 +267,7 @@ class Workspace:
                 profile=self.profile.name, profile_path=self.profile_path, root=self.root,
                 exploratory=comps["exploratory"], freeze=self.freeze.data, stamp=stamp)
             try:
-                fn = _load_entry(node.stage)
+                fn = _load_entry(node.stage, self.root)
                 fn(ctx)
                 missing = [o for o in node.stage.outputs if not (work / "out" / o).exists()]
                 if missing:
@@ -382,8 +382,11 @@ def _param_diff(a, b, prefix: str = "") -> list[str]:
     return [prefix]
 
 
-def _load_entry(spec: StageSpec):
+def _load_entry(spec: StageSpec, root: Path):
     module, func = spec.entry.split(":")
+    for path in (str(root / "src"), str(root)):  # entries resolve inside the repository first
+        if path not in sys.path:
+            sys.path.insert(0, path)
     try:
         mod = importlib.import_module(module)
     except ModuleNotFoundError as exc:

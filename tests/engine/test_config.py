@@ -1,0 +1,134 @@
+"""Bad pipeline.yaml / profile / freeze.yaml: one clear line naming the file and the field."""
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+
+from tests.engine.conftest import PIPELINE
+
+
+def _error(toy, *args):
+    proc = toy.cli("status", *args)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    return lines[0]
+
+
+def test_cycle_is_named(toy):
+    pipe = copy.deepcopy(PIPELINE)
+    pipe["stages"]["gen"]["needs"] = ["total"]
+    toy.set_pipeline(pipe)
+    line = _error(toy)
+    assert "pipeline.yaml" in line and "dependency cycle" in line
+    assert "gen -> total -> square -> gen" in line or "total -> square -> gen -> total" in line
+
+
+def test_unknown_upstream_stage(toy):
+    pipe = copy.deepcopy(PIPELINE)
+    pipe["stages"]["total"]["needs"] = ["sqaure"]
+    toy.set_pipeline(pipe)
+    line = _error(toy)
+    assert "pipeline.yaml: stages.total.needs: unknown stage 'sqaure'" in line
+
+
+def test_unknown_stage_key_and_wrong_type(toy):
+    pipe = copy.deepcopy(PIPELINE)
+    pipe["stages"]["gen"]["output"] = ["n.txt"]
+    toy.set_pipeline(pipe)
+    assert "stages.gen.output: unknown key" in _error(toy)
+    pipe = copy.deepcopy(PIPELINE)
+    pipe["stages"]["gen"]["needs"] = "fetch"
+    toy.set_pipeline(pipe)
+    assert "stages.gen.needs: must be a list, got str" in _error(toy)
+
+
+def test_missing_param_in_profile(toy):
+    prof = toy.profile()
+    del prof["total"]["scale"]
+    toy.set_profile(prof)
+    toy.write("toystages/total.py", "def run(ctx):\n    ctx.p('total.scale')\n")
+    proc = toy.cli("run", "total")
+    assert proc.returncode == 1 and "missing key 'scale'" in proc.stderr
+    del prof["total"]
+    toy.set_profile(prof)
+    line = _error(toy)
+    assert "profiles/toy.yaml: total (read by stage 'total'): missing key 'total'" in line
+
+
+def test_unknown_profile_key(toy):
+    prof = toy.profile()
+    prof["totl"] = {"scale": 3}
+    toy.set_profile(prof)
+    line = _error(toy)
+    assert "toy.yaml: totl: unknown key: no stage in pipeline.yaml reads it" in line
+
+
+def test_wrong_type_read_by_a_stage(toy):
+    prof = toy.profile()
+    prof["slow"]["seconds"] = "soon"
+    toy.set_profile(prof)
+    toy.write("toystages/slow.py", "def run(ctx):\n    ctx.p('slow.seconds', float)\n")
+    proc = toy.cli("run", "slow")
+    assert proc.returncode == 1 and "slow.seconds: must be float, got str 'soon'" in proc.stderr
+
+
+def test_bad_freeze_file(toy):
+    freeze = yaml.safe_load((toy.root / "freeze.yaml").read_text())
+    freeze["seedz"] = freeze.pop("seeds")
+    (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
+    assert "freeze.yaml: seedz: unknown key" in _error(toy)
+
+
+def test_invalid_yaml_names_the_line(toy):
+    (toy.root / "profiles" / "toy.yaml").write_text("name: toy\ngen: {n: [1,\n")
+    line = _error(toy)
+    assert "toy.yaml: line" in line and "not valid YAML" in line
+
+
+def test_unknown_profile_lists_the_known_ones(toy):
+    proc = toy.cli("status", "--profile", "nope")
+    assert proc.returncode == 2 and "no profile named 'nope'" in proc.stderr
+
+
+def test_frozen_constant_deviation_must_be_declared(toy):
+    freeze = yaml.safe_load((toy.root / "freeze.yaml").read_text())
+    freeze["protocol_constants"] = {"scale": 1}
+    freeze["bindings"] = {"scale": "total.scale"}
+    (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
+    prof = toy.profile()
+    prof["total"]["scale"] = 5
+    toy.set_profile(prof)
+    line = _error(toy)
+    assert "toy.yaml: total.scale: 5 differs from the frozen scale=1" in line and "freeze_overrides" in line
+    prof["freeze_overrides"] = {"scale": "testing"}
+    toy.set_profile(prof)
+    assert toy.cli("status").returncode == 0
+    assert toy.ws().deviations == [{"constant": "scale", "frozen": 1, "profile": 5, "reason": "testing"}]
+
+
+@pytest.mark.parametrize("profile", ["smoke", "paper"])
+def test_shipped_profiles_load(profile):
+    from pathlib import Path
+    from graftbench.engine.runner import Workspace
+    ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
+    assert [d["constant"] for d in ws.deviations] == (["steps"] if profile == "smoke" else [])
+
+
+def test_profiles_have_the_same_keys():
+    """Nothing differs silently: both profiles set every parameter, only values differ."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2]
+
+    def keys(d, prefix=""):
+        out = set()
+        for k, v in d.items():
+            out.add(prefix + k)
+            if isinstance(v, dict) and k not in ("suites", "executor", "freeze_overrides"):
+                out |= keys(v, prefix + k + ".")
+        return out
+
+    smoke, paper = (yaml.safe_load((root / "profiles" / f"{p}.yaml").read_text()) for p in ("smoke", "paper"))
+    assert keys(smoke) - {"freeze_overrides"} == keys(paper) - {"executor"}

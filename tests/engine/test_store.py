@@ -1,0 +1,124 @@
+"""The store: corrupted artifacts are caught and recomputed, killed stages publish nothing,
+two processes never corrupt each other."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+
+def _object_dirs(toy):
+    return sorted(p.name for p in (toy.store / "objects").iterdir()) if (toy.store / "objects").exists() else []
+
+
+def test_edited_artifact_is_reported_and_recomputed(toy):
+    ws = toy.ws()
+    ws.run(["gen"])
+    key = ws.store.read_ref("toy", "gen", None)["key"]
+    out = ws.store.out_dir(key) / "n.txt"
+    out.write_text("999")
+    states = toy.states()
+    assert states["gen"][0] == "corrupt" and "content changed ['n.txt']" in states["gen"][1]
+    report = toy.ws().run(["gen"])
+    assert report.corrupt == ["gen"] and report.ran == ["gen"]
+    assert out.read_text() == "11"
+    assert toy.states()["gen"][0] == "fresh"
+
+
+def test_truncated_and_extra_files_are_caught(toy):
+    ws = toy.ws()
+    ws.run(["gen"])
+    key = ws.store.read_ref("toy", "gen", None)["key"]
+    (ws.store.out_dir(key) / "n.txt").write_text("")
+    assert toy.states()["gen"][0] == "corrupt"
+    toy.ws().run(["gen"])
+    (ws.store.out_dir(key) / "stray.bin").write_bytes(b"x")
+    state, reason = toy.states()["gen"]
+    assert state == "corrupt" and "unexpected ['stray.bin']" in reason
+
+
+def test_deep_verify_catches_an_edit_that_kept_size_and_mtime(toy):
+    """The memo trusts (size, mtime, inode); `graftbench verify` re-hashes everything."""
+    ws = toy.ws()
+    ws.run(["gen"])
+    key = ws.store.read_ref("toy", "gen", None)["key"]
+    path = ws.store.out_dir(key) / "n.txt"
+    st = path.stat()
+    path.write_text("12")  # same size as "11"
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    proc = toy.cli("verify")
+    assert proc.returncode == 1
+    assert "fail  artifact:gen" in proc.stdout and "content changed" in proc.stdout
+
+
+def test_killed_stage_publishes_nothing_and_the_rerun_completes(toy):
+    prof = toy.profile()
+    prof["slow"]["seconds"] = 30
+    toy.set_profile(prof)
+    env = dict(os.environ, PYTHONPATH=str(toy.root))
+    proc = subprocess.Popen([sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy",
+                             "--store", str(toy.store)], cwd=toy.root, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list((toy.store / "tmp").glob("*/out/partial.txt")):
+        time.sleep(0.1)
+    assert list((toy.store / "tmp").glob("*/out/partial.txt")), "stage never started"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert _object_dirs(toy) == []
+    assert toy.states()["slow"][0] == "missing"
+    prof["slow"]["seconds"] = 0
+    toy.set_profile(prof)
+    report = toy.ws().run(["slow"])
+    assert report.ran == ["slow"]
+    assert list((toy.store / "tmp").iterdir()) == []  # the dead run's work folder was cleaned up
+
+
+def test_two_concurrent_processes_run_a_node_once(toy):
+    prof = toy.profile()
+    prof["slow"]["seconds"] = 2
+    toy.set_profile(prof)
+    env = dict(os.environ, PYTHONPATH=str(toy.root))
+    cmd = [sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy", "--store", str(toy.store)]
+    procs = [subprocess.Popen(cmd, cwd=toy.root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert toy.executions() == ["slow"]
+    assert len(_object_dirs(toy)) == 1
+    assert any("published meanwhile by another process" in err for _, err in outs)
+    assert toy.states()["slow"][0] == "fresh"
+
+
+def test_failing_stage_publishes_nothing_and_is_reported(toy):
+    toy.write("toystages/slow.py", "def run(ctx):\n    (ctx.out / 'done.txt').write_text('x')\n    raise ValueError('boom')\n")
+    proc = toy.cli("run", "slow")
+    assert proc.returncode == 1
+    assert "stage slow failed: ValueError: boom" in proc.stderr
+    assert _object_dirs(toy) == []
+
+
+def test_missing_declared_output_fails_the_stage(toy):
+    toy.write("toystages/slow.py", "def run(ctx):\n    pass\n")
+    proc = toy.cli("run", "slow")
+    assert proc.returncode == 1 and "declared outputs not written: ['done.txt']" in proc.stderr
+
+
+@pytest.mark.parametrize("what", ["manifest", "stamps"])
+def test_manifest_records_provenance(toy, what):
+    ws = toy.ws()
+    ws.run(["total"])
+    m = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
+    if what == "manifest":
+        assert set(m["components"]) == {"stage", "cell", "params", "files", "code", "inputs", "freeze", "exploratory"}
+        assert set(m["components"]["inputs"]["square"]) == {"x=1", "x=2", "x=3"}
+        assert m["outputs"].keys() == {"total.txt", "exploratory.txt"}
+    else:
+        assert m["freeze_digest"] == ws.freeze_digest and m["profile"] == "toy"
+        assert set(m["libraries"]) >= {"torch", "lerobot", "timm", "transformers"}
+        assert {"commit", "describe", "dirty"} <= set(m["git"])
+        assert m["started"] <= m["ended"] and m["host"]["hostname"]
