@@ -90,7 +90,7 @@ class WindowDataset:
         t = int(self.starts[i])
         ep = c.episodes[int(c.episode_index[t])]
         idx, pad = chunk_indices(t, ep["to"], self.chunk)
-        item = {cam: torch.from_numpy(np.ascontiguousarray(arr[t])).permute(2, 0, 1).float().div_(255)
+        item = {cam: torch.from_numpy(np.array(arr[t])).permute(2, 0, 1).float().div_(255)
                 for cam, arr in c.images.items()}
         item.update({
             "observation.state": torch.from_numpy(c.state[t].copy()),

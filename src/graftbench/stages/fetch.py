@@ -41,12 +41,16 @@ def run(ctx: StageContext) -> None:
         doc = lerobot_io.check_features(ctx.out / folder, expected, ctx.profile_path, "data.features")
         repo_id = spec.get("repo_id", f"local/{spec.get('generator')}")
         eps = lerobot_io.episodes(ctx.out / folder, repo_id)
-        index[suite] = {"kind": kind, "folder": folder, "repo_id": repo_id, "manifest": str(manifest_path.relative_to(ctx.root)),
+        index[suite] = {"kind": kind, "folder": folder, "repo_id": repo_id, "manifest": _display(manifest_path, ctx.root),
                         "manifest_sha256": hashes.sha256_file(manifest_path), "episodes": len(eps),
                         "frames": int(doc["total_frames"]), "fps": doc["fps"], "codebase_version": doc["codebase_version"],
                         **extra}
         ctx.log(f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)")
     (ctx.out / "datasets.json").write_text(json.dumps(index, indent=1, sort_keys=True))
+
+
+def _display(path: Path, root: Path) -> str:
+    return str(path.relative_to(root)) if path.is_relative_to(root) else str(path)
 
 
 def _required(ctx, spec: dict, field: str, key: str):
