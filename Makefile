@@ -1,0 +1,20 @@
+# The two commands a newcomer needs (see README):
+#   make demo   set up, then run the main job on the embedded default (smoke profile)
+#   make test   set up, then run the test suite
+.PHONY: demo test setup bench clean
+
+setup:
+	scripts/setup.sh
+
+demo: setup
+	.venv/bin/graftbench run --profile smoke
+
+test: setup
+	.venv/bin/python -m pytest
+
+bench: setup
+	.venv/bin/python bench/noop.py
+	.venv/bin/python bench/loader.py
+
+clean:
+	rm -rf .graftbench results
