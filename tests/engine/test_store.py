@@ -87,7 +87,9 @@ def test_two_concurrent_processes_run_a_node_once(toy):
     procs = [subprocess.Popen(cmd, cwd=toy.root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]
     outs = [p.communicate(timeout=120) for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], outs
+    for _, err in outs:
+        print(err)  # shown in full if the assertion below fails
+    assert [p.returncode for p in procs] == [0, 0]
     assert toy.executions() == ["slow"]
     assert len(_object_dirs(toy)) == 1
     assert any("published meanwhile by another process" in err for _, err in outs)

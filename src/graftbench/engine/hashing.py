@@ -7,6 +7,7 @@ import json
 import os
 import sqlite3
 import threading
+import time
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -43,8 +44,18 @@ class HashMemo:
     def __init__(self, db_path: Path):
         db_path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(db_path, timeout=60, isolation_level=None, check_same_thread=False)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("CREATE TABLE IF NOT EXISTS memo (path TEXT PRIMARY KEY, size INT, mtime INT, ino INT, sha TEXT)")
+        # Switching to WAL needs a moment of exclusive access and does not wait on the busy
+        # timeout, so two processes opening a new store at once retry here instead of failing.
+        for attempt in range(100):
+            try:
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("CREATE TABLE IF NOT EXISTS memo "
+                                 "(path TEXT PRIMARY KEY, size INT, mtime INT, ino INT, sha TEXT)")
+                break
+            except sqlite3.OperationalError:
+                if attempt == 99:
+                    raise
+                time.sleep(0.05)
         self._lock = threading.Lock()
 
     def digest(self, path: Path) -> str:
