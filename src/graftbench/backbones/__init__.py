@@ -1,0 +1,21 @@
+"""Backbones: one folder per released policy (configuration / modeling), and a registry.
+
+`build(backbone, variant, graft, features, stats)` returns a `Built` policy with its lerobot
+pre/post-processors. Adding a backbone: a folder with an `Adapter`, a policy subclass and a
+`build` function, registered here; nothing else changes.
+"""
+from __future__ import annotations
+
+import importlib
+
+BACKBONES = {"smolvla": "graftbench.backbones.smolvla", "pi05": "graftbench.backbones.pi05"}
+
+
+def backbone_module(name: str):
+    if name not in BACKBONES:
+        raise KeyError(f"unknown backbone '{name}'; registered: {sorted(BACKBONES)}")
+    return importlib.import_module(BACKBONES[name])
+
+
+def build(name: str, variant: str, graft, features, stats=None, device: str = "cpu"):
+    return backbone_module(name).build(variant, graft, features, stats, device)

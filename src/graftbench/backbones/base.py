@@ -1,0 +1,184 @@
+"""What every backbone provides, and the backbone-independent grafting machinery.
+
+A backbone module (smolvla/, pi05/) supplies an `Adapter`: where its single visual entry point
+lives, its width and native token count, its native tower and connector, and how to build its
+config, policy and processors. `apply_graft` then does the same thing for every backbone:
+
+1. build a `GraftedVision` (candidate encoder, or the native tower's tokens) + interface head;
+2. register it on the module that owns `embed_image` and swap that module's class for a
+   subclass whose `embed_image` calls it, so the language model and action expert receive
+   exactly the native token count and width (a class swap, not an instance attribute: a method
+   on the class is what every caller resolves);
+3. drop the native tower/connector the protocol no longer uses;
+4. freeze everything, then unfreeze what the protocol trains.
+
+The policy classes graft in `__init__` and record the `GraftSpec` in `graft.json` beside the
+checkpoint; `from_pretrained` re-applies it and loads strictly, so a grafted checkpoint can never
+silently come back with a random tower (lerobot's own loader is non-strict).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+from torch import nn
+
+from ..graft.encoders import add_lora, build_encoder
+from ..graft.interface import GraftedVision, InterfaceSpec
+from ..graft.protocols import protocol as get_protocol
+
+GRAFT_FILE = "graft.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class GraftSpec:
+    protocol: str = "P1"
+    encoder: str = "native"
+    grid: int = 8
+    pretrained: bool = False
+    weights_file: str | None = None
+    weights_sha256: str | None = None
+    normalisation: str = "unified"
+    lora_rank: int = 8
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict | "GraftSpec") -> "GraftSpec":
+        return d if isinstance(d, GraftSpec) else cls(**d)
+
+    @property
+    def uses_candidate_encoder(self) -> bool:
+        return get_protocol(self.protocol).vision == "encoder"
+
+
+@dataclasses.dataclass
+class Adapter:
+    """Backbone-specific facts the grafting machinery needs (see smolvla/ and pi05/)."""
+    name: str
+    vision_owner: Callable[[nn.Module], nn.Module]            # policy -> module with embed_image
+    width: Callable[[nn.Module], int]                         # policy -> hidden size of image tokens
+    native_tokens: Callable[[nn.Module, torch.Tensor], torch.Tensor]  # owner, image -> (B, N, C) tower tokens
+    native_channels: Callable[[nn.Module], int]
+    native_connector: Callable[[nn.Module], nn.Module]        # owner -> the native projection
+    drop_native: Callable[[nn.Module, bool], None]            # owner, keep_tower -> remove unused modules
+
+
+_GRAFTED_CLASSES: dict[type, type] = {}
+
+
+def _grafted_class(base: type) -> type:
+    if base not in _GRAFTED_CLASSES:
+        def embed_image(self, image: torch.Tensor) -> torch.Tensor:
+            return self.grafted_vision(image)
+        _GRAFTED_CLASSES[base] = type(f"Grafted{base.__name__}", (base,), {"embed_image": embed_image})
+    return _GRAFTED_CLASSES[base]
+
+
+def apply_graft(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> None:
+    proto = get_protocol(spec.protocol)
+    owner = adapter.vision_owner(policy)
+    if proto.vision == "native":
+        pass  # the unmodified tower and connector
+    elif proto.vision == "native_tower":
+        iface = InterfaceSpec(adapter.native_channels(owner), adapter.width(policy), spec.grid)
+        _install(owner, GraftedVision(iface, None, tower_fn=lambda image: adapter.native_tokens(owner, image)))
+        adapter.drop_native(owner, True)
+    else:
+        encoder = build_encoder(spec.encoder, spec.pretrained, spec.weights_file, spec.weights_sha256)
+        if proto.lora:
+            add_lora(encoder, spec.lora_rank)
+        iface = InterfaceSpec(encoder.channels, adapter.width(policy), spec.grid, proto.pool,
+                              spec.normalisation, proto.image_control)
+        _install(owner, GraftedVision(iface, encoder))
+        adapter.drop_native(owner, False)
+    set_trainable(policy, adapter, spec)
+
+
+def _install(owner: nn.Module, vision: GraftedVision) -> None:
+    owner.add_module("grafted_vision", vision)
+    owner.__class__ = _grafted_class(type(owner))
+
+
+def set_trainable(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> list[str]:
+    """Freeze every parameter, then unfreeze what the protocol trains; returns their names."""
+    proto = get_protocol(spec.protocol)
+    owner = adapter.vision_owner(policy)
+    policy.requires_grad_(False)
+    if proto.vision == "native":
+        adapter.native_connector(owner).requires_grad_(True)
+    else:
+        owner.grafted_vision.head.requires_grad_(True)
+        if proto.lora:
+            for n, p in owner.grafted_vision.encoder.named_parameters():
+                p.requires_grad_("lora_" in n)
+    return [n for n, p in policy.named_parameters() if p.requires_grad]
+
+
+def trainable_parameter_count(policy: nn.Module) -> int:
+    return sum(p.numel() for p in policy.parameters() if p.requires_grad)
+
+
+class GraftedPolicyMixin:
+    """For policy subclasses: graft in __init__, save graft.json, load strictly."""
+
+    adapter: Adapter
+
+    def _init_graft(self, graft: GraftSpec | dict | None) -> None:
+        self.graft_spec = GraftSpec.from_dict(graft) if graft is not None else GraftSpec(protocol="native")
+        apply_graft(self, self.adapter, self.graft_spec)
+
+    def _save_pretrained(self, save_directory: Path, state_dict=None) -> None:
+        super()._save_pretrained(save_directory, state_dict)
+        (Path(save_directory) / GRAFT_FILE).write_text(json.dumps(self.graft_spec.to_dict(), indent=1, sort_keys=True))
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kwargs: Any):
+        """Re-graft from graft.json, then load strictly: missing or unexpected keys are errors."""
+        from lerobot.configs.policies import PreTrainedConfig
+        path = Path(pretrained_name_or_path)
+        graft_file = path / GRAFT_FILE
+        if not graft_file.is_file():
+            raise FileNotFoundError(f"{graft_file}: not a graftbench checkpoint (no {GRAFT_FILE}); "
+                                    f"released base checkpoints are loaded with load_base_weights()")
+        graft = json.loads(graft_file.read_text())
+        if config is None:
+            config = PreTrainedConfig.from_pretrained(path)
+        if not strict:
+            raise ValueError("grafted checkpoints load strictly")
+        return super().from_pretrained(path, config=config, graft=graft, strict=True, **kwargs)
+
+
+def load_base_weights(policy: nn.Module, state_dict: dict[str, torch.Tensor]) -> None:
+    """Load a released (ungrafted) checkpoint into a grafted policy.
+
+    The only keys allowed to be missing are the graft's own (new) parameters, and the only
+    unexpected keys are those of the native modules the protocol removed; anything else
+    (a renamed layer, a shape mismatch) is an error rather than a silently random weight.
+    """
+    own = policy.state_dict()
+    missing = sorted(set(own) - set(state_dict))
+    unexpected = sorted(set(state_dict) - set(own))
+    bad_missing = [k for k in missing if ".grafted_vision." not in k]
+    removed = ("vision_model.", "connector.", "vision_tower.", "multi_modal_projector.")
+    bad_unexpected = [k for k in unexpected if not any(r in k for r in removed)]
+    if bad_missing or bad_unexpected:
+        raise RuntimeError(f"base checkpoint does not fit: missing {bad_missing[:5]}, unexpected {bad_unexpected[:5]}")
+    policy.load_state_dict({k: v for k, v in state_dict.items() if k in own}, strict=False)
+
+
+@dataclasses.dataclass
+class Built:
+    """A grafted policy with the lerobot processors that feed it and read its output."""
+    policy: nn.Module
+    preprocessor: Any
+    postprocessor: Any
+    spec: GraftSpec
+
+    @property
+    def vision(self) -> GraftedVision | None:
+        return getattr(self.policy.adapter.vision_owner(self.policy), "grafted_vision", None)

@@ -1,0 +1,29 @@
+"""Dataset features and statistics in the form lerobot's policy configs and processors take."""
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+
+@dataclasses.dataclass(frozen=True)
+class Features:
+    cameras: tuple[str, ...]
+    state_dim: int
+    action_dim: int
+    chunk: int
+    image_size: int = 224   # what the frame cache serves
+
+    def policy_features(self):
+        from lerobot.configs import FeatureType, PolicyFeature
+        inputs = {cam: PolicyFeature(FeatureType.VISUAL, (3, self.image_size, self.image_size)) for cam in self.cameras}
+        inputs["observation.state"] = PolicyFeature(FeatureType.STATE, (self.state_dim,))
+        return inputs, {"action": PolicyFeature(FeatureType.ACTION, (self.action_dim,))}
+
+
+def stats_tensors(stats: dict | None) -> dict | None:
+    """split-stage statistics JSON ({key: {mean: [...], ...}}) -> {key: {stat: tensor}}."""
+    if stats is None:
+        return None
+    return {key: {k: torch.tensor(v, dtype=torch.float32) for k, v in s.items() if isinstance(v, list)}
+            for key, s in stats.items() if isinstance(s, dict)}

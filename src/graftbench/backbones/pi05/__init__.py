@@ -1,0 +1,39 @@
+"""pi0.5-3.3B (lerobot `PI05Policy`): tiny offline variant (tiny_patches), modeling (the graft)."""
+from __future__ import annotations
+
+import contextlib
+
+from ..base import Built, GraftSpec, load_base_weights
+from ..features import Features, stats_tensors
+from .modeling import ADAPTER, GraftedPI05Policy
+from .tiny_patches import tiny_pi05
+
+RELEASED = "lerobot/pi05_base"
+RESOLUTION = 224  # pi0.5's own input size, also the unified graft size
+
+
+def build(variant: str, graft, features: Features, stats=None, device: str = "cpu") -> Built:
+    """`variant`: 'tiny' (random weights, offline) or a released checkpoint id/folder."""
+    from lerobot.policies.pi05 import PI05Config, make_pi05_pre_post_processors
+    spec = GraftSpec.from_dict(graft)
+    inputs, outputs = features.policy_features()
+    common = dict(device=device, chunk_size=features.chunk, n_action_steps=features.chunk,
+                  image_resolution=(RESOLUTION, RESOLUTION), input_features=inputs, output_features=outputs)
+    tiny = variant == "tiny"
+    with tiny_pi05() if tiny else contextlib.nullcontext():
+        if tiny:
+            config = PI05Config(paligemma_variant="tiny_vlm", action_expert_variant="tiny_expert",
+                                tokenizer_max_length=48, dtype="float32", **common)
+            policy = GraftedPI05Policy(config, graft=spec)
+        else:
+            from ..smolvla import _released
+            config, state = _released(variant)
+            for k, v in common.items():
+                setattr(config, k, v)
+            policy = GraftedPI05Policy(config, graft=spec)
+            load_base_weights(policy, state)
+        pre, post = make_pi05_pre_post_processors(config, dataset_stats=stats_tensors(stats))
+    return Built(policy.to(device), pre, post, spec)
+
+
+__all__ = ["ADAPTER", "GraftedPI05Policy", "RELEASED", "build", "tiny_pi05"]

@@ -1,0 +1,46 @@
+"""SmolVLA-450M (lerobot `SmolVLAPolicy`): configuration (variants) and modeling (the graft)."""
+from __future__ import annotations
+
+from ..base import Built, GraftSpec, load_base_weights
+from ..features import Features, stats_tensors
+from .configuration import RELEASED, VARIANTS, native_resolution, vlm_dir
+from .modeling import ADAPTER, GraftedSmolVLAPolicy
+
+UNIFIED_RESOLUTION = 224
+
+
+def build(variant: str, graft, features: Features, stats=None, device: str = "cpu") -> Built:
+    """`variant`: 'tiny' / 'real500m' (local, random weights) or a released checkpoint id/folder."""
+    from lerobot.policies.smolvla import SmolVLAConfig, make_smolvla_pre_post_processors
+    spec = GraftSpec.from_dict(graft)
+    inputs, outputs = features.policy_features()
+    side = UNIFIED_RESOLUTION if spec.uses_candidate_encoder else native_resolution(variant)
+    common = dict(device=device, chunk_size=features.chunk, n_action_steps=features.chunk,
+                  resize_imgs_with_padding=(side, side), input_features=inputs, output_features=outputs)
+    if variant in VARIANTS:
+        config = SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
+        policy = GraftedSmolVLAPolicy(config, graft=spec)
+    else:
+        config, state = _released(variant)
+        for k, v in common.items():
+            setattr(config, k, v)
+        policy = GraftedSmolVLAPolicy(config, graft=spec)
+        load_base_weights(policy, state)
+    pre, post = make_smolvla_pre_post_processors(config, dataset_stats=stats_tensors(stats))
+    return Built(policy.to(device), pre, post, spec)
+
+
+def _released(repo_or_dir: str):
+    """The released checkpoint's config and weights (hub, or a local copy of it)."""
+    from pathlib import Path
+
+    from huggingface_hub import hf_hub_download
+    from lerobot.configs.policies import PreTrainedConfig
+    from safetensors.torch import load_file
+    config = PreTrainedConfig.from_pretrained(repo_or_dir)
+    path = Path(repo_or_dir) / "model.safetensors"
+    weights = path if path.is_file() else hf_hub_download(repo_or_dir, "model.safetensors")
+    return config, load_file(weights)
+
+
+__all__ = ["ADAPTER", "GraftedSmolVLAPolicy", "RELEASED", "VARIANTS", "build", "vlm_dir"]

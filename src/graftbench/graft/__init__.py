@@ -1,0 +1,1 @@
+"""The grafting interface: encoder registry, the fixed pool+LayerNorm+Linear interface, protocols."""
