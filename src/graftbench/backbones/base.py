@@ -137,20 +137,24 @@ class GraftedPolicyMixin:
         (Path(save_directory) / GRAFT_FILE).write_text(json.dumps(self.graft_spec.to_dict(), indent=1, sort_keys=True))
 
     @classmethod
-    def from_pretrained(cls, pretrained_name_or_path, *, config=None, strict: bool = True, **kwargs: Any):
-        """Re-graft from graft.json, then load strictly: missing or unexpected keys are errors."""
+    def from_pretrained(cls, pretrained_name_or_path, *, config=None, **kwargs: Any):
+        """Re-graft from graft.json, then load strictly: any missing or unexpected key raises.
+
+        Implemented here rather than through lerobot's loaders: PreTrainedPolicy.from_pretrained
+        is non-strict, and PI05Policy.from_pretrained catches a failed load and keeps going
+        with random weights.
+        """
         from lerobot.configs.policies import PreTrainedConfig
+        from safetensors.torch import load_model
         path = Path(pretrained_name_or_path)
         graft_file = path / GRAFT_FILE
         if not graft_file.is_file():
             raise FileNotFoundError(f"{graft_file}: not a graftbench checkpoint (no {GRAFT_FILE}); "
                                     f"released base checkpoints are loaded with load_base_weights()")
-        graft = json.loads(graft_file.read_text())
-        if config is None:
-            config = PreTrainedConfig.from_pretrained(path)
-        if not strict:
-            raise ValueError("grafted checkpoints load strictly")
-        return super().from_pretrained(path, config=config, graft=graft, strict=True, **kwargs)
+        config = config or PreTrainedConfig.from_pretrained(path)
+        policy = cls(config, graft=json.loads(graft_file.read_text()), **kwargs)
+        load_model(policy, str(path / "model.safetensors"), strict=True, device=str(config.device or "cpu"))
+        return policy.to(config.device).eval()
 
 
 def load_base_weights(policy: nn.Module, state_dict: dict[str, torch.Tensor]) -> None:
