@@ -33,28 +33,37 @@ stages:
     params: [frames, data.features.cameras]
     outputs: [frames.json]
 
+  features:
+    description: frozen-encoder tokens of every window-start frame, pooled to each backbone's grid (shared cache)
+    entry: graftbench.stages.features:run
+    needs: [split, frames]
+    params: [features, "encoders.{encoder}", backbones, train.normalisation]
+    matrix: features
+    outputs: [features.json]
+
   train:
     description: one projector (or LoRA / pooling head) training run per matrix cell
     entry: graftbench.stages.train:run
-    needs: [split, frames]
-    params: [train, "backbones.{backbone}"]
+    needs: [split, frames, features]
+    params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
-    planned: true
+    outputs: [trainable.safetensors, graft.json, train.json]
 
   evaluate:
-    description: offline action MSE / L1 on the validation windows, one results row per run
+    description: offline action MSE / L1 on the validation windows, one results row and MCAP log per run
     entry: graftbench.stages.evaluate:run
-    needs: [train, split, frames]
-    params: [evaluate]
+    needs: [train, split, frames, features]
+    params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
-    planned: true
+    outputs: [run.json, run.mcap]
+    collect: ["run.json:runs.jsonl"]
 
   controls:
-    description: zero-image, shuffled-image and native-through-interface sanity controls
+    description: sanity-control gaps per (backbone, suite) -- vision, shuffle and wrapper gaps -- from the results rows
     entry: graftbench.stages.controls:run
     needs: [evaluate]
-    params: [evaluate]
-    planned: true
+    outputs: [controls.json]
+    publish: [controls.json]
 
   stats:
     description: tables, rank statistics, bootstrap intervals, figures (from the results log only)

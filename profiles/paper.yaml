@@ -38,18 +38,35 @@ train:
   lora_rank: 8
   checkpoint_every: 500
   precision: {cuda: bf16, cpu: fp32}
+  normalisation: unified   # or: official (each encoder's own mean/std)
+  threads: 8
 
 backbones:
   smolvla: {variant: lerobot/smolvla_base, batch: {micro: 8, accumulation: 1}, pool_grid: 8}
   pi05: {variant: lerobot/pi05_base, batch: {micro: 2, accumulation: 4}, pool_grid: 16}
 
+encoders:
+  native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone
+  siglip_base: {pretrained: true, weights_file: null, weights_sha256: null}
+  dinov2_small: {pretrained: true, weights_file: null, weights_sha256: null}
+  fastvit_sa12: {pretrained: true, weights_file: null, weights_sha256: null}
+  repvit_m1: {pretrained: true, weights_file: null, weights_sha256: null}
+
+features:
+  batch_size: 16
+  threads: 8
+
 evaluate:
   sampling_seed: 1234
+  control_seed: 0
+  batch_size: 8
 
 stats:
   bootstrap: {resamples: 10000, seed: 0}
 
 matrix:
+  features:
+    - {encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1], suite: [spatial, object]}
   runs:
     - {protocol: P1}
     - {protocol: native}

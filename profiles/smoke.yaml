@@ -46,18 +46,35 @@ train:
   lora_rank: 8
   checkpoint_every: 10
   precision: {cuda: bf16, cpu: fp32}
+  normalisation: unified   # or: official (each encoder's own mean/std)
+  threads: 1
 
 backbones:
   smolvla: {variant: tiny, batch: {micro: 8, accumulation: 1}, pool_grid: 8}
   pi05: {variant: tiny, batch: {micro: 2, accumulation: 4}, pool_grid: 16}
 
+encoders:
+  native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone
+  siglip_base: {pretrained: false, weights_file: null, weights_sha256: null}
+  dinov2_small: {pretrained: false, weights_file: null, weights_sha256: null}
+  fastvit_sa12: {pretrained: false, weights_file: null, weights_sha256: null}
+  repvit_m1: {pretrained: false, weights_file: null, weights_sha256: null}
+
+features:
+  batch_size: 16
+  threads: 1
+
 evaluate:
   sampling_seed: 1234
+  control_seed: 0
+  batch_size: 8
 
 stats:
   bootstrap: {resamples: 1000, seed: 0}
 
 matrix:
+  features:
+    - {encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1], suite: [spatial, object]}
   runs:
     - {protocol: P1}
     - {protocol: native}

@@ -17,7 +17,8 @@ _STAT = {"mean": [0.0] * 8, "std": [1.0] * 8, "min": [-1.0] * 8, "max": [1.0] * 
 STATS = {"observation.state": _STAT, "action": {k: v[:7] for k, v in _STAT.items()}}
 
 CASES = ([("P1", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]
-         + [("P2", "siglip_base"), ("P2", "fastvit_sa12"), ("zero_image", "siglip_base"),
+         + [("P2", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]  # LoRA on every architecture
+         + [("zero_image", "siglip_base"),
             ("shuffled_image", "siglip_base"), ("attnpool", "dinov2_small"), ("perceiver", "dinov2_small"),
             ("avgpool_ablation", "siglip_base"), ("native", "native"), ("native_through_interface", "native")])
 

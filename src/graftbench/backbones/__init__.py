@@ -17,5 +17,12 @@ def backbone_module(name: str):
     return importlib.import_module(BACKBONES[name])
 
 
+BACKBONE_INIT_SEED = 0
+
+
 def build(name: str, variant: str, graft, features, stats=None, device: str = "cpu"):
+    """The policy with its graft. Random-weight variants are drawn from a fixed seed, so every
+    cell of the study grafts onto the same frozen backbone (as with a released checkpoint)."""
+    import torch
+    torch.manual_seed(BACKBONE_INIT_SEED)
     return backbone_module(name).build(variant, graft, features, stats, device)

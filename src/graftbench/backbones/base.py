@@ -31,6 +31,7 @@ from ..graft.interface import GraftedVision, InterfaceSpec
 from ..graft.protocols import protocol as get_protocol
 
 GRAFT_FILE = "graft.json"
+ENCODER_INIT_SEED = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +44,7 @@ class GraftSpec:
     weights_sha256: str | None = None
     normalisation: str = "unified"
     lora_rank: int = 8
+    seed: int = 0            # initialises the trainable head (and LoRA); not the frozen weights
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -85,11 +87,13 @@ def apply_graft(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> None:
     if proto.vision == "native":
         pass  # the unmodified tower and connector
     elif proto.vision == "native_tower":
+        torch.manual_seed(spec.seed)
         iface = InterfaceSpec(adapter.native_channels(owner), adapter.width(policy), spec.grid)
         _install(owner, GraftedVision(iface, None, tower_fn=lambda image: adapter.native_tokens(owner, image)))
         adapter.drop_native(owner, True)
     else:
-        encoder = build_encoder(spec.encoder, spec.pretrained, spec.weights_file, spec.weights_sha256)
+        encoder = frozen_encoder(spec)
+        torch.manual_seed(spec.seed)
         if proto.lora:
             add_lora(encoder, spec.lora_rank)
         iface = InterfaceSpec(encoder.channels, adapter.width(policy), spec.grid, proto.pool,
@@ -97,6 +101,14 @@ def apply_graft(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> None:
         _install(owner, GraftedVision(iface, encoder))
         adapter.drop_native(owner, False)
     set_trainable(policy, adapter, spec)
+
+
+def frozen_encoder(spec: GraftSpec):
+    """The cell's candidate encoder. A random-weight one (pretrained=False) is drawn from a fixed
+    seed, so it is the same in every cell and every process, like released weights."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(ENCODER_INIT_SEED)
+        return build_encoder(spec.encoder, spec.pretrained, spec.weights_file, spec.weights_sha256)
 
 
 def _install(owner: nn.Module, vision: GraftedVision) -> None:

@@ -22,6 +22,7 @@ STAGE_FIELDS = {
     "outputs": list,       # files the stage must write into its output folder
     "matrix": str,         # name of a cell list under the profile's `matrix:`
     "publish": list,       # outputs copied to results/<profile>/ after each run
+    "collect": list,       # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
     "planned": bool,       # declared but not implemented yet: the run stops before it
 }
 PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
@@ -88,6 +89,7 @@ class StageSpec:
     outputs: tuple[str, ...] = ()
     matrix: str | None = None
     publish: tuple[str, ...] = ()
+    collect: tuple[str, ...] = ()
     planned: bool = False
 
     @property

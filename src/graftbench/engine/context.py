@@ -27,6 +27,7 @@ class StageContext:
     exploratory: bool
     freeze: dict
     stamp: dict                    # commit, tag, freeze digest...: for records the stage writes itself
+    scratch: Path | None = None    # survives a killed attempt (checkpoints); deleted once published
 
     def p(self, key: str, expected: type | tuple[type, ...] | None = None) -> Any:
         """A profile value by dotted key, which must lie under one of the stage's declared params."""

@@ -34,9 +34,11 @@ def parse_only(spec: str | None) -> dict[str, set[str]]:
 
 
 def matches(cell: dict | None, only: dict[str, set[str]]) -> bool:
+    """A cell matches when it agrees on every selected axis it has: `--only backbone=pi05` keeps
+    the features[encoder,suite] cells (they serve every backbone) and drops smolvla's runs."""
     if not only or cell is None:
         return True
-    return all(k in cell and str(cell[k]) in vals for k, vals in only.items())
+    return all(str(cell[k]) in vals for k, vals in only.items() if k in cell)
 
 
 def expand(blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str,

@@ -120,12 +120,14 @@ class Workspace:
         raise KeyError(label)
 
     def upstream(self, node: Node, up: str) -> list[Node]:
-        """The nodes of stage `up` this node reads: the same cell of a matrix it shares, else all."""
+        """The nodes of stage `up` this node reads: the upstream cells that agree with this cell
+        on every axis both have (so train[suite=s,encoder=e,...] reads features[encoder=e,suite=s]
+        and evaluate[c] reads train[c]); a node without a cell, or without shared axes, reads all."""
         ups = self.nodes[up]
-        spec_up = self.pipeline.stages[up]
-        if node.stage.matrix is not None and spec_up.matrix == node.stage.matrix:
-            return [n for n in ups if n.cell_id == node.cell_id]
-        return ups
+        if node.cell is None:
+            return ups
+        return [u for u in ups if u.cell is None or
+                all(u.cell[a] == node.cell[a] for a in set(u.cell) & set(node.cell))]
 
     def code(self, spec: StageSpec) -> dict:
         if spec.name not in self._code:
@@ -246,7 +248,35 @@ class Workspace:
                         report.ran.append(node.label)
                     else:
                         report.failed[node.label] = error
+        self._collect(done)
         return report
+
+    def _collect(self, done: dict[str, dict]) -> None:
+        """results/<profile>/<file>: the JSON lines of every fresh cell of the stages collecting it.
+
+        A view across artifacts (each line is one cell's own file, unmodified), rewritten
+        atomically after every run so it always matches the store.
+        """
+        targets: dict[str, list[str]] = {}
+        for spec in self.pipeline.stages.values():
+            for item in spec.collect:
+                src, dest = item.split(":", 1) if ":" in item else (item, item + "l")
+                targets.setdefault(dest, []).append(f"{spec.name}:{src}")
+        for dest, sources in targets.items():
+            lines = []
+            for source in sources:
+                stage, rel = source.split(":", 1)
+                for node in self.nodes[stage]:
+                    manifest = done.get(node.label)
+                    path = self.store.out_dir(manifest["key"]) / rel if manifest else None
+                    if path is not None and path.is_file():
+                        lines.extend(line for line in path.read_text().splitlines() if line.strip())
+            if not lines and not (self.results_dir / dest).exists():
+                continue
+            self.results_dir.mkdir(parents=True, exist_ok=True)
+            tmp = self.results_dir / f".{dest}.{os.getpid()}.tmp"
+            tmp.write_text("".join(line + "\n" for line in lines))
+            os.replace(tmp, self.results_dir / dest)
 
     def execute(self, node: Node, comps: dict, key: str, done: dict[str, dict], force: bool = False,
                 out=sys.stderr) -> dict:
@@ -265,7 +295,8 @@ class Workspace:
                 stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, params=comps["params"],
                 inputs=self._input_dirs(node, done), input_cells=self._input_cells(node), out=work / "out",
                 profile=self.profile.name, profile_path=self.profile_path, root=self.root,
-                exploratory=comps["exploratory"], freeze=self.freeze.data, stamp=stamp)
+                exploratory=comps["exploratory"], freeze=self.freeze.data, stamp=stamp,
+                scratch=self.store.root / "scratch" / key)
             try:
                 fn = _load_entry(node.stage, self.root)
                 fn(ctx)
@@ -290,6 +321,7 @@ class Workspace:
                 "started": _iso(started), "ended": _iso(ended), "duration_s": round(ended - started, 3),
             }
             manifest = self.store.publish(key, work, manifest)
+            shutil.rmtree(self.store.root / "scratch" / key, ignore_errors=True)
             print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)
             return manifest
 
@@ -303,7 +335,7 @@ class Workspace:
         for up in node.stage.needs:
             dirs = {u.cell_id: self.store.out_dir(done[u.label]["key"]) for u in self.upstream(node, up)}
             cellwise = node.stage.matrix is not None and self.pipeline.stages[up].matrix == node.stage.matrix
-            out[up] = next(iter(dirs.values())) if (None in dirs or cellwise) else dirs
+            out[up] = next(iter(dirs.values())) if (None in dirs or (cellwise and len(dirs) == 1)) else dirs
         return out
 
     def _input_cells(self, node: Node) -> dict:

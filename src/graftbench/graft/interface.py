@@ -24,6 +24,7 @@ train under P2).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -153,6 +154,22 @@ class GraftedVision(nn.Module):
             self.register_buffer("std", torch.tensor(encoder.std).view(1, 3, 1, 1), persistent=False)
         self._eval_rng = torch.Generator().manual_seed(0)
         self.last_pixels: torch.Tensor | None = None  # the encoder's input in pixel space, for inspection
+        self._precomputed: list[torch.Tensor] | None = None
+
+    @contextlib.contextmanager
+    def precomputed(self, pooled_per_camera: list[torch.Tensor]):
+        """Serve cached pooled encoder tokens (B, grid^2, C), one per embed_image call in camera
+        order, instead of running the frozen encoder: valid for the average-pool head, whose
+        frozen part (encoder + pool) is deterministic. All must be consumed."""
+        if not isinstance(self.head, AvgPoolHead):
+            raise ValueError(f"precomputed tokens need the average-pool head, not {self.spec.pool}")
+        self._precomputed = list(pooled_per_camera)
+        try:
+            yield
+            if self._precomputed:
+                raise RuntimeError(f"{len(self._precomputed)} precomputed token tensors were not used")
+        finally:
+            self._precomputed = None
 
     def reset_control_rng(self, seed: int) -> None:
         self._eval_rng = torch.Generator().manual_seed(seed)
@@ -187,7 +204,15 @@ class GraftedVision(nn.Module):
     def head_forward(self, grid: torch.Tensor) -> torch.Tensor:
         return self.head(grid.float())
 
+    def pooled_features(self, image: torch.Tensor) -> torch.Tensor:
+        """What the feature cache stores: the frozen encoder's grid, average-pooled (B, grid^2, C)."""
+        grid = self.grid_features(image)
+        return self.head.pool(grid.float()).flatten(2).transpose(1, 2)
+
     def forward(self, image: torch.Tensor) -> torch.Tensor:
+        if self._precomputed is not None:
+            tokens = self._precomputed.pop(0).to(image.device)
+            return self.head.projector(tokens.float()).to(image.dtype)
         if self.encoder is None:
             with torch.no_grad():
                 grid = tokens_to_grid(self.tower_fn(image.float()))

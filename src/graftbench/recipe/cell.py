@@ -1,0 +1,72 @@
+"""One matrix cell, from profile values to a built policy and its data.
+
+A cell is {backbone, suite, encoder, seed, protocol}. Its policy is the backbone variant of the
+profile with the cell's graft; its data are the suite's frame cache and window starts; its
+normalisation statistics are the suite's training-split statistics.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..backbones import build
+from ..backbones.base import Built, GraftSpec
+from ..backbones.features import Features
+from ..data.frame_cache import FrameCache, WindowDataset
+
+
+@dataclasses.dataclass
+class CellData:
+    cache: FrameCache
+    train: np.ndarray      # window start frames
+    val: np.ndarray
+    stats: dict
+    chunk: int
+
+    def windows(self, part: str) -> WindowDataset:
+        return WindowDataset(self.cache, getattr(self, part), self.chunk)
+
+
+def load_data(split_dir: Path, frames_dir: Path, suite: str) -> CellData:
+    split = json.loads((split_dir / "split.json").read_text())[suite]
+    return CellData(
+        cache=FrameCache(frames_dir / suite),
+        train=np.load(split_dir / "windows" / f"{suite}_train.npy"),
+        val=np.load(split_dir / "windows" / f"{suite}_val.npy"),
+        stats=json.loads((split_dir / "stats" / f"{suite}.json").read_text()),
+        chunk=split["chunk"],
+    )
+
+
+def features_of(data_features: dict, chunk: int, image_size: int) -> Features:
+    return Features(tuple(data_features["cameras"]), data_features["state_dim"], data_features["action_dim"],
+                    chunk, image_size)
+
+
+def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dict) -> GraftSpec:
+    return GraftSpec(protocol=cell["protocol"], encoder=cell["encoder"], grid=backbone_cfg["pool_grid"],
+                     pretrained=bool(encoder_cfg.get("pretrained", False)),
+                     weights_file=encoder_cfg.get("weights_file"), weights_sha256=encoder_cfg.get("weights_sha256"),
+                     normalisation=train_cfg.get("normalisation", "unified"), lora_rank=train_cfg["lora_rank"],
+                     seed=int(cell["seed"]))
+
+
+def build_cell(cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, stats: dict,
+               device: str) -> Built:
+    return build(cell["backbone"], backbone_cfg["variant"], spec, features, stats, device)
+
+
+def collate(items: list[dict]) -> dict:
+    import torch
+    out = {}
+    for key, value in items[0].items():
+        out[key] = [it[key] for it in items] if isinstance(value, str) else torch.stack([it[key] for it in items])
+    return out
+
+
+def device() -> str:
+    import torch
+    return "cuda" if torch.cuda.is_available() else "cpu"

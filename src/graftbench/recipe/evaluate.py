@@ -1,0 +1,72 @@
+"""Offline evaluation of one cell: action MSE / L1 on the validation windows.
+
+The windows are taken in a fixed order and fixed batches; before each batch the global torch
+RNG is seeded with (sampling_seed + batch number), so the flow-matching noise of every window is
+identical across encoders within a backbone. The shuffled-image control's permutations come from
+its own generator, reset to `control_seed` at the start. Errors are computed over the dataset's
+true action dims and real (unpadded) steps, in raw action units (after the policy's
+post-processor: the primary val_mse / val_l1) and in the normalised units the policy predicts.
+Per-episode sums are kept for the paired bootstrap of the stats stage.
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+
+import numpy as np
+import torch
+
+from .cell import CellData, collate
+from .train import autocast
+
+
+def evaluate(built, data: CellData, tokens, sampling_seed: int, control_seed: int, batch_size: int, device: str,
+             progress=lambda it, desc: it) -> tuple[dict, list[dict]]:
+    policy, pre, post = built.policy, built.preprocessor, built.postprocessor
+    policy.eval()
+    vision = built.vision
+    if vision is not None:
+        vision.reset_control_rng(control_seed)
+    windows = data.windows("val")
+    per_episode: dict[int, list[float]] = {}
+    predictions: list[dict] = []
+    sums = np.zeros(4)  # squared, absolute (raw); squared, absolute (normalised)
+    count = 0
+    t0 = time.perf_counter()
+    starts = list(range(0, len(windows), batch_size))
+    for b, start in enumerate(progress(starts, "evaluate")):
+        idx = list(range(start, min(start + batch_size, len(windows))))
+        items = [windows[i] for i in idx]
+        raw = collate(items)
+        batch = pre({k: v for k, v in raw.items()})
+        obs = {k: v for k, v in batch.items() if k != "action"}
+        frames = [int(windows.starts[i]) for i in idx]
+        cached = vision.precomputed(tokens.per_camera(frames)) if tokens is not None else contextlib.nullcontext()
+        policy.reset()
+        torch.manual_seed(sampling_seed + b)
+        with torch.no_grad(), cached, autocast(device):
+            pred_norm = policy.predict_action_chunk(obs).float()
+        dim = raw["action"].shape[-1]
+        pred_norm = pred_norm[..., :dim].cpu()
+        pred = post(pred_norm.clone()).float().cpu()[..., :dim]
+        gt, gt_norm = raw["action"].float(), batch["action"].float().cpu()[..., :dim]
+        real = (~raw["action_is_pad"]).float()[..., None].expand_as(gt)
+        err = [((pred - gt) ** 2) * real, (pred - gt).abs() * real,
+               ((pred_norm - gt_norm) ** 2) * real, (pred_norm - gt_norm).abs() * real]
+        for k, e in enumerate(err):
+            sums[k] += e.sum().item()
+        count += real.sum().item()
+        for j, i in enumerate(idx):
+            ep = int(items[j]["episode_index"])
+            acc = per_episode.setdefault(ep, [0.0, 0.0, 0.0])
+            acc[0] += err[0][j].sum().item()
+            acc[1] += err[1][j].sum().item()
+            acc[2] += real[j].sum().item()
+            predictions.append({"window": i, "episode_index": ep, "frame_index": int(frames[j]),
+                                "pred": pred[j].tolist(), "gt": gt[j].tolist(),
+                                "is_pad": raw["action_is_pad"][j].tolist()})
+    metrics = {"val_mse": sums[0] / count, "val_l1": sums[1] / count, "val_mse_norm": sums[2] / count,
+               "val_l1_norm": sums[3] / count, "n_windows": len(windows), "n_values": int(count),
+               "eval_wall_s": round(time.perf_counter() - t0, 3),
+               "per_episode": {str(k): {"sse": v[0], "sae": v[1], "n": v[2]} for k, v in sorted(per_episode.items())}}
+    return metrics, predictions

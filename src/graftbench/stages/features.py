@@ -1,0 +1,36 @@
+"""features: the frozen encoder's pooled tokens for every window-start frame, once per
+(encoder, suite) cell, shared by every backbone, seed and cacheable protocol (recipe.token_cache).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from ..backbones.base import GraftSpec, frozen_encoder
+from ..engine.context import StageContext
+from ..graft.interface import GraftedVision, InterfaceSpec
+from ..recipe import token_cache
+from ..recipe.cell import load_data
+
+
+def run(ctx: StageContext) -> None:
+    torch.set_num_threads(ctx.p("features.threads", int))
+    cell = ctx.cell
+    enc_cfg = ctx.p(f"encoders.{cell['encoder']}", dict)
+    spec = GraftSpec(protocol="P1", encoder=cell["encoder"], pretrained=bool(enc_cfg.get("pretrained")),
+                     weights_file=enc_cfg.get("weights_file"), weights_sha256=enc_cfg.get("weights_sha256"),
+                     normalisation=ctx.p("train.normalisation", str))
+    data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
+    encoder = frozen_encoder(spec)
+    grids = sorted({b["pool_grid"] for b in ctx.p("backbones", dict).values()})
+    visions = {g: GraftedVision(InterfaceSpec(encoder.channels, 1, g, normalisation=spec.normalisation), encoder)
+               for g in grids}
+    frames = np.unique(np.concatenate([data.train, data.val]))
+    with torch.no_grad():
+        meta = token_cache.compute(visions, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
+                                   progress=ctx.progress)
+    (ctx.out / "features.json").write_text(json.dumps({**meta, "encoder": cell["encoder"], "suite": cell["suite"],
+                                                        "normalisation": spec.normalisation}, indent=1))
+    ctx.log(f"{meta['frames']} frames x {len(meta['cameras'])} cameras, grids {meta['grids']}")
