@@ -35,3 +35,44 @@ def smoke(tmp_path_factory):
 
 def out_dir(ws, stage: str, cell_id: str | None = None) -> Path:
     return ws.store.out_dir(ws.store.read_ref(ws.profile.name, stage, cell_id)["key"])
+
+
+SMOKE_CELLS = {  # cheap cells (RepViT features cost seconds): one per backbone
+    "smolvla": "backbone=smolvla,suite=spatial,encoder=repvit_m1,seed=42,protocol=P1",
+    "pi05": "backbone=pi05,suite=object,encoder=repvit_m1,seed=42,protocol=P1",
+}
+
+
+@pytest.fixture(scope="session")
+def evaluated(smoke):
+    """The smoke workspace with one evaluated cell per backbone."""
+    for cell in SMOKE_CELLS.values():
+        report = smoke.run(["evaluate"], only=cell)
+        assert not report.failed, report.failed
+    return smoke
+
+
+@pytest.fixture(scope="session")
+def slurm(tmp_path_factory):
+    """A real single-node SLURM (scripts/slurm-up.sh) for the executor tests; stopped afterwards."""
+    import shutil
+    import subprocess
+    missing = [b for b in ("slurmctld", "slurmd", "slurmdbd", "munged", "mariadbd")
+               if shutil.which(b) is None and not Path(f"/usr/sbin/{b}").exists()]
+    if missing or os.geteuid() != 0:
+        reason = f"no SLURM here (missing {missing}, root={os.geteuid() == 0}); scripts/setup.sh installs it as root"
+        if os.environ.get("CI"):
+            pytest.fail(reason)
+        pytest.skip(reason)
+    folder = tmp_path_factory.mktemp("slurm")
+    proc = subprocess.run([str(ROOT / "scripts" / "slurm-up.sh"), str(folder)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail(f"slurm-up failed:\n{proc.stdout}\n{proc.stderr}")
+    old = os.environ.get("SLURM_CONF")
+    os.environ["SLURM_CONF"] = str(folder / "slurm.conf")
+    yield folder
+    subprocess.run([str(ROOT / "scripts" / "slurm-down.sh"), str(folder)], capture_output=True)
+    if old is None:
+        os.environ.pop("SLURM_CONF", None)
+    else:
+        os.environ["SLURM_CONF"] = old

@@ -80,6 +80,13 @@ def cmd_verify(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_inspect(args) -> int:
+    from .inspect_run import write_rrd
+    ws = _workspace(args)
+    print(write_rrd(ws, args.run, args.episode, Path(args.out) if args.out else None))
+    return 0
+
+
 def cmd_hash_data(args) -> int:
     from .data.hashes import write_manifest
     extra = json.loads(args.extra) if args.extra else {}
@@ -121,6 +128,12 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", parents=[common], help="re-hash artifacts and check their stamps")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_verify)
+
+    i = sub.add_parser("inspect", parents=[common], help="write one run as a Rerun .rrd (no viewer needed)")
+    i.add_argument("run", help="cell id, node label or cache-key prefix of an evaluated run")
+    i.add_argument("--episode", type=int, help="validation episode to show (default: the first)")
+    i.add_argument("--out", help="output .rrd (default: results/<profile>/inspect/...)")
+    i.set_defaults(func=cmd_inspect)
 
     h = sub.add_parser("hash-data", help="write a data_hashes manifest (path, size, sha256) for a dataset folder")
     h.add_argument("dir")

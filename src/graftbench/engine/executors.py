@@ -25,7 +25,8 @@ class LocalExecutor:
     def __init__(self, ws):
         self.ws = ws
 
-    def run_nodes(self, todo, done, force=False, out=sys.stderr):
+    def run_nodes(self, todo, done, force=False, out=None):
+        out = out or sys.stderr
         results = []
         for node, comps, key in todo:
             try:
@@ -56,6 +57,14 @@ def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, la
     return ws.execute(node, comps, key, done, force=force)
 
 
+def _worker_error(exc: Exception) -> str:
+    """The worker's own exception line out of submitit's wrapper (trace, then log paths)."""
+    lines = [line.strip() for line in str(exc).splitlines()]
+    cut = next((i for i, line in enumerate(lines) if line.startswith("You can check")), len(lines))
+    body = [line for line in lines[:cut] if line and not set(line) <= {"-"}]
+    return body[-1] if body else type(exc).__name__
+
+
 class SlurmExecutor:
     """One array job per wave of ready nodes; a failed node is retried once, then reported by name."""
 
@@ -76,7 +85,8 @@ class SlurmExecutor:
                              **{k: v for k, v in params.items() if v is not None})
         return ex
 
-    def run_nodes(self, todo, done, force=False, out=sys.stderr):
+    def run_nodes(self, todo, done, force=False, out=None):
+        out = out or sys.stderr
         results: dict[int, tuple] = {}
         pending = list(range(len(todo)))
         for attempt in (1, 2):
@@ -97,7 +107,7 @@ class SlurmExecutor:
                     results[i] = (job.result(), None)
                     print(f"<< {todo[i][0].label}: job {job.job_id} done", file=out)
                 except Exception as exc:  # submitit wraps the worker's exception
-                    msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+                    msg = _worker_error(exc)
                     print(f"!! {todo[i][0].label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
                     results[i] = (None, f"job {job.job_id}: {msg}")
                     failed.append(i)

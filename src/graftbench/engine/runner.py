@@ -192,8 +192,9 @@ class Workspace:
 
     # ---- running -----------------------------------------------------------------------------
     def run(self, stages: list[str] | None = None, force: bool = False, only: str | None = None,
-            dry_run: bool = False, executor: str = "local", out=sys.stderr) -> "RunReport":
+            dry_run: bool = False, executor: str = "local", out=None) -> "RunReport":
         from .executors import make_executor
+        out = out or sys.stderr
         self.store.clean_tmp()
         only_sel = mx.parse_only(only)
         for k in only_sel:
@@ -279,8 +280,9 @@ class Workspace:
             os.replace(tmp, self.results_dir / dest)
 
     def execute(self, node: Node, comps: dict, key: str, done: dict[str, dict], force: bool = False,
-                out=sys.stderr) -> dict:
+                out=None) -> dict:
         """Run one node under its lock and publish it; reuse instead if another process just did."""
+        out = out or sys.stderr
         with self.store.lock(key):
             if not force:
                 existing = self.store.manifest(key)
