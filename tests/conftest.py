@@ -13,6 +13,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(autouse=True, scope="session")
+def _results_elsewhere(tmp_path_factory):
+    """Tests never touch the repository's results/ (subprocesses inherit the variable)."""
+    os.environ["GRAFTBENCH_RESULTS"] = str(tmp_path_factory.mktemp("results"))
+
+
+@pytest.fixture(autouse=True, scope="session")
 def _one_thread():
     """On 2 shared cores more torch threads ran 2-40x slower; tests use one."""
     try:

@@ -14,7 +14,8 @@ def _workspace(args):
     from .engine.runner import Workspace, find_root
     root = Path(args.root).resolve() if args.root else find_root()
     return Workspace(root, args.profile, Path(args.store) if args.store else None,
-                     exploratory=getattr(args, "exploratory", False))
+                     exploratory=getattr(args, "exploratory", False),
+                     results_root=Path(args.results) if args.results else None)
 
 
 def cmd_run(args) -> int:
@@ -104,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--profile", default="smoke", help="profile name under profiles/ or a YAML path (default: smoke)")
     common.add_argument("--root", help="repository root (default: the folder holding pipeline.yaml)")
     common.add_argument("--store", help="artifact store (default: $GRAFTBENCH_STORE or .graftbench/store)")
+    common.add_argument("--results", help="stable result paths root (default: $GRAFTBENCH_RESULTS or results/)")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", parents=[common], help="run what is stale, up to and including STAGE(s)")

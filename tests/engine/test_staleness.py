@@ -16,7 +16,7 @@ def test_first_run_runs_everything_second_run_nothing(toy):
     r2 = _run(toy, "total")
     assert r2.ran == [] and len(r2.reused) == 5
     assert toy.executions().count("gen") == 1
-    assert (toy.root / "results" / "toy" / "total.txt").read_text() == str((10 + 1) * 6)
+    assert (toy.ws().results_dir / "total.txt").read_text() == str((10 + 1) * 6)
 
 
 def test_param_change_makes_only_that_stage_and_downstream_stale(toy):

@@ -79,7 +79,7 @@ class Workspace:
     """The loaded pipeline, profile and freeze list of one repository, and its artifact store."""
 
     def __init__(self, root: Path, profile: str = "smoke", store_root: Path | None = None,
-                 exploratory: bool = False):
+                 exploratory: bool = False, results_root: Path | None = None):
         self.root = Path(root).resolve()
         self.pipeline: Pipeline = load_pipeline(self.root / "pipeline.yaml")
         self.freeze: Freeze = load_freeze(self.root / "freeze.yaml")
@@ -90,7 +90,9 @@ class Workspace:
         self.exploratory = exploratory
         env_store = os.environ.get("GRAFTBENCH_STORE")
         self.store = Store(store_root or (Path(env_store) if env_store else self.root / ".graftbench" / "store"))
-        self.results_dir = self.root / "results" / self.profile.name
+        env_results = os.environ.get("GRAFTBENCH_RESULTS")
+        results_root = results_root or (Path(env_results) if env_results else self.root / "results")
+        self.results_dir = Path(results_root) / self.profile.name
         self.nodes: dict[str, list[Node]] = {name: self._expand(spec) for name, spec in self.pipeline.stages.items()}
         self._code: dict[str, dict] = {}
 
