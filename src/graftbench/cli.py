@@ -68,15 +68,25 @@ def cmd_dag(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from .engine.verify import verify_store
-    ws = _workspace(args)
-    rows = verify_store(ws)
+    """Released claims (paper/released.yaml) and/or the profile's artifacts; exit 1 on any failure."""
+    rows = []
+    if args.only in (None, "claims"):
+        from .stats.released import verify
+        rows += [r.as_dict() for r in verify()]
+    if args.only in (None, "artifacts"):
+        from .engine.verify import verify_store
+        ws = _workspace(args)
+        rows += [{"id": r["id"], "where": r["where"], "released": "-", "recomputed": r["detail"], "tolerance": "-",
+                  "status": r["status"]} for r in verify_store(ws)]
     failed = [r for r in rows if r["status"] != "pass"]
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
+        w = max((len(r["id"]) for r in rows), default=10)
+        print(f"{'status':<6} {'id':<{w}}  {'released':>10}  {'recomputed':>12}  {'tolerance':>10}  where")
         for r in rows:
-            print(f"{r['status']:<5} {r['id']:<60} {r['detail']}")
+            print(f"{r['status']:<6} {r['id']:<{w}}  {r['released']:>10}  {r['recomputed']:>12}  {r['tolerance']:>10}  "
+                  f"{r['where']}" + (f"\n{'':<6} {'':<{w}}  note: {r['note']}" if r.get("note") else ""))
         print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
     return 1 if failed else 0
 
@@ -127,8 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("dag", parents=[common], help="the stage graph as text")
     d.set_defaults(func=cmd_dag)
 
-    v = sub.add_parser("verify", parents=[common], help="re-hash artifacts and check their stamps")
-    v.add_argument("--json", action="store_true")
+    v = sub.add_parser("verify", parents=[common],
+                       help="recompute the paper's derived numbers; re-hash the profile's artifacts and check their stamps")
+    v.add_argument("--json", action="store_true", help="rows as a JSON list (id, where, released, recomputed, tolerance, status)")
+    v.add_argument("--only", choices=["claims", "artifacts"], help="one of the two checks")
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("inspect", parents=[common], help="write one run as a Rerun .rrd (no viewer needed)")

@@ -50,7 +50,7 @@ def test_deep_verify_catches_an_edit_that_kept_size_and_mtime(toy):
     st = path.stat()
     path.write_text("12")  # same size as "11"
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
-    proc = toy.cli("verify")
+    proc = toy.cli("verify", "--only", "artifacts")
     assert proc.returncode == 1
     assert "fail  artifact:gen" in proc.stdout and "content changed" in proc.stdout
 
