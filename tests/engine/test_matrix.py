@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import yaml
 
 from graftbench.engine.config import load_freeze
 from graftbench.engine.errors import FreezeViolation
@@ -92,3 +93,16 @@ def test_the_study_matrix_has_the_papers_70_runs():
         assert by == {"P1": 40, "native": 8, "native_through_interface": 4, "zero_image": 4, "shuffled_image": 4,
                       "P2": 4, "avgpool_ablation": 2, "attnpool": 2, "perceiver": 2}
         assert sum(1 for c in cells if c["protocol"] == "P1" and c["seed"] == 44) == 8
+
+
+def test_collected_results_are_not_clobbered_by_a_run_of_other_stages(toy):
+    pipe = yaml.safe_load((toy.root / "pipeline.yaml").read_text())
+    pipe["stages"]["square"]["collect"] = ["value.txt:values.jsonl"]
+    toy.set_pipeline(pipe)
+    toy.ws().run(["square"])
+    view = toy.ws().results_dir / "values.jsonl"
+    assert sorted(view.read_text().split()) == ["11", "22", "33"]
+    toy.ws().run(["gen"])
+    assert sorted(view.read_text().split()) == ["11", "22", "33"]
+    toy.ws().run(["square"], only="x=2")  # unselected cells are still fresh: still in the view
+    assert sorted(view.read_text().split()) == ["11", "22", "33"]

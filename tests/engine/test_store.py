@@ -2,6 +2,7 @@
 two processes never corrupt each other."""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -50,9 +51,10 @@ def test_deep_verify_catches_an_edit_that_kept_size_and_mtime(toy):
     st = path.stat()
     path.write_text("12")  # same size as "11"
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
-    proc = toy.cli("verify", "--only", "artifacts")
+    proc = toy.cli("verify", "--only", "artifacts", "--json")
     assert proc.returncode == 1
-    assert "fail  artifact:gen" in proc.stdout and "content changed" in proc.stdout
+    rows = {r["id"]: r for r in json.loads(proc.stdout)}
+    assert rows["artifact:gen"]["status"] == "fail" and "content changed" in rows["artifact:gen"]["recomputed"]
 
 
 def test_killed_stage_publishes_nothing_and_the_rerun_completes(toy):

@@ -68,3 +68,19 @@ def test_lora_adds_only_trainable_adapters(name):
 def test_unknown_encoder_lists_the_registry():
     with pytest.raises(KeyError, match="registered"):
         build_encoder("resnet50")
+
+
+def test_local_weights_file_is_checked_and_loaded(tmp_path):
+    """The paper profile's offline path: pretrained weights from a file, verified by sha256."""
+    import hashlib
+    import timm
+    src = timm.create_model("repvit_m1", pretrained=False, num_classes=0)
+    torch.nn.init.constant_(next(src.parameters()), 0.125)
+    path = tmp_path / "repvit_m1.pth"
+    torch.save(src.state_dict(), path)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    with pytest.raises(ValueError, match="sha256"):
+        build_encoder("repvit_m1", weights_file=path, weights_sha256="0" * 64)
+    enc = build_encoder("repvit_m1", weights_file=path, weights_sha256=digest)
+    loaded = dict(enc.model.state_dict())
+    assert all(torch.equal(loaded[k], v) for k, v in src.state_dict().items())

@@ -251,10 +251,10 @@ class Workspace:
                         report.ran.append(node.label)
                     else:
                         report.failed[node.label] = error
-        self._collect(done)
+        self._collect(done, names)
         return report
 
-    def _collect(self, done: dict[str, dict]) -> None:
+    def _collect(self, done: dict[str, dict], ran_stages: list[str]) -> None:
         """results/<profile>/<file>: the JSON lines of every fresh cell of the stages collecting it.
 
         A view across artifacts (each line is one cell's own file, unmodified), rewritten
@@ -262,6 +262,8 @@ class Workspace:
         """
         targets: dict[str, list[str]] = {}
         for spec in self.pipeline.stages.values():
+            if spec.name not in ran_stages:
+                continue  # a run that did not consider this stage leaves its view as it was
             for item in spec.collect:
                 src, dest = item.split(":", 1) if ":" in item else (item, item + "l")
                 targets.setdefault(dest, []).append(f"{spec.name}:{src}")
