@@ -37,14 +37,22 @@ stages:
     description: frozen-encoder tokens of every window-start frame, pooled to each backbone's grid (shared cache)
     entry: graftbench.stages.features:run
     needs: [split, frames]
-    params: [features, "encoders.{encoder}", backbones, train.normalisation]
+    params: [features, "encoders.{encoder}", train.normalisation]
     matrix: features
     outputs: [features.json]
+
+  backbone:
+    description: the frozen base policy per (backbone, suite) -- the released checkpoint, or a tiny variant trained here
+    entry: graftbench.stages.backbone:run
+    needs: [split, frames]
+    params: ["backbones.{backbone}", data.features, frames.size, train.threads]
+    matrix: bases
+    outputs: [base.json]
 
   train:
     description: one projector (or LoRA / pooling head) training run per matrix cell
     entry: graftbench.stages.train:run
-    needs: [split, frames, features]
+    needs: [split, frames, features, backbone]
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
     outputs: [trainable.safetensors, graft.json, train.json]
@@ -52,7 +60,7 @@ stages:
   evaluate:
     description: offline action MSE / L1 on the validation windows, one results row and MCAP log per run
     entry: graftbench.stages.evaluate:run
-    needs: [train, split, frames, features]
+    needs: [train, split, frames, features, backbone]
     params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
     outputs: [run.json, run.mcap]

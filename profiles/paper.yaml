@@ -42,8 +42,17 @@ train:
   threads: 8
 
 backbones:
-  smolvla: {variant: lerobot/smolvla_base, batch: {micro: 8, accumulation: 1}, pool_grid: 8}
-  pi05: {variant: lerobot/pi05_base, batch: {micro: 2, accumulation: 4}, pool_grid: 16}
+  # pretrain: null -- the released checkpoints are the frozen bases
+  smolvla:
+    variant: lerobot/smolvla_base
+    batch: {micro: 8, accumulation: 1}
+    pool_grid: 8
+    pretrain: null
+  pi05:
+    variant: lerobot/pi05_base
+    batch: {micro: 2, accumulation: 4}
+    pool_grid: 16
+    pretrain: null
 
 encoders:
   native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone
@@ -53,6 +62,7 @@ encoders:
   repvit_m1: {pretrained: true, weights_file: null, weights_sha256: null}
 
 features:
+  grids: [8, 16]   # the pool grids of the backbones above (train checks that its grid is cached)
   batch_size: 16
   threads: 8
 
@@ -65,6 +75,8 @@ stats:
   bootstrap: {resamples: 10000, seed: 0}
 
 matrix:
+  bases:
+    - {backbone: [smolvla, pi05], suite: [spatial, object]}
   features:
     - {encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1], suite: [spatial, object]}
   runs:

@@ -41,7 +41,7 @@ frames:
   size: 224
 
 train:
-  steps: 20
+  steps: 100
   optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
   lora_rank: 8
   checkpoint_every: 10
@@ -50,8 +50,18 @@ train:
   threads: 1
 
 backbones:
-  smolvla: {variant: tiny, batch: {micro: 8, accumulation: 1}, pool_grid: 8}
-  pi05: {variant: tiny, batch: {micro: 2, accumulation: 4}, pool_grid: 16}
+  # pretrain: the tiny random-weight variants are first trained natively on each suite (the stage
+  # `backbone`), as the released policies were trained before the study froze them
+  smolvla:
+    variant: tiny
+    batch: {micro: 8, accumulation: 1}
+    pool_grid: 8
+    pretrain: {steps: 300, lr: 3.0e-4, batch: 8, seed: 0}
+  pi05:
+    variant: tiny
+    batch: {micro: 2, accumulation: 4}
+    pool_grid: 16
+    pretrain: {steps: 300, lr: 3.0e-4, batch: 8, seed: 0}
 
 encoders:
   native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone
@@ -61,6 +71,7 @@ encoders:
   repvit_m1: {pretrained: false, weights_file: null, weights_sha256: null}
 
 features:
+  grids: [8, 16]   # the pool grids of the backbones above (train checks that its grid is cached)
   batch_size: 16
   threads: 1
 
@@ -73,6 +84,8 @@ stats:
   bootstrap: {resamples: 1000, seed: 0}
 
 matrix:
+  bases:
+    - {backbone: [smolvla, pi05], suite: [spatial, object]}
   features:
     - {encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1], suite: [spatial, object]}
   runs:

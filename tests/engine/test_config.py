@@ -126,7 +126,7 @@ def test_profiles_have_the_same_keys():
         out = set()
         for k, v in d.items():
             out.add(prefix + k)
-            if isinstance(v, dict) and k not in ("suites", "executor", "freeze_overrides"):
+            if isinstance(v, dict) and k not in ("suites", "executor", "freeze_overrides", "pretrain"):
                 out |= keys(v, prefix + k + ".")
         return out
 

@@ -71,6 +71,9 @@ class TokenCache:
 
     def __init__(self, folder: Path, grid: int):
         self.meta = json.loads((folder / "tokens.json").read_text())
+        if grid not in self.meta["grids"]:
+            raise ValueError(f"{folder}: no cached tokens for pool grid {grid} (cached: {self.meta['grids']}); "
+                             f"add it to the profile's features.grids")
         self.tokens = np.load(folder / f"tokens_g{grid}.npy", mmap_mode="r")
         frames = np.load(folder / "frames.npy")
         self.row = {int(f): i for i, f in enumerate(frames)}

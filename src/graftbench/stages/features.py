@@ -24,7 +24,7 @@ def run(ctx: StageContext) -> None:
                      normalisation=ctx.p("train.normalisation", str))
     data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
     encoder = frozen_encoder(spec)
-    grids = sorted({b["pool_grid"] for b in ctx.p("backbones", dict).values()})
+    grids = sorted(ctx.p("features.grids", list))
     visions = {g: GraftedVision(InterfaceSpec(encoder.channels, 1, g, normalisation=spec.normalisation), encoder)
                for g in grids}
     frames = np.unique(np.concatenate([data.train, data.val]))

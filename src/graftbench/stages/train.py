@@ -8,6 +8,7 @@ import json
 import torch
 
 from ..engine.context import StageContext
+from ..backbones.base import load_base_weights
 from ..recipe import token_cache
 from ..recipe.cell import build_cell, device, features_of, graft_spec, load_data
 from ..recipe.train import save_result, train
@@ -23,6 +24,10 @@ def cell_setup(ctx: StageContext):
     spec = graft_spec(cell, backbone_cfg, ctx.p(f"encoders.{cell['encoder']}", dict), ctx.p("train", dict))
     dev = device()
     built = build_cell(cell, spec, backbone_cfg, features, data.stats, dev)
+    base = next(iter(ctx.inputs["backbone"].values())) if isinstance(ctx.inputs["backbone"], dict) else ctx.inputs["backbone"]
+    if (base / "base.safetensors").is_file():  # a tiny base trained by the backbone stage
+        from safetensors.torch import load_file
+        load_base_weights(built.policy, load_file(base / "base.safetensors"))
     ok, why = token_cache.cacheable(cell["protocol"])
     tokens = None
     if ok and cell["protocol"] == "zero_image":
