@@ -198,3 +198,26 @@ class Built:
     @property
     def vision(self) -> GraftedVision | None:
         return getattr(self.policy.adapter.vision_owner(self.policy), "grafted_vision", None)
+
+
+def released_checkpoint(repo_or_dir: str):
+    """A released checkpoint's config and weights (hub id, or a local copy of it)."""
+    from huggingface_hub import hf_hub_download
+    from lerobot.configs.policies import PreTrainedConfig
+    from safetensors.torch import load_file
+    config = PreTrainedConfig.from_pretrained(repo_or_dir)
+    path = Path(repo_or_dir) / "model.safetensors"
+    return config, load_file(path if path.is_file() else hf_hub_download(repo_or_dir, "model.safetensors"))
+
+
+def construct(policy_cls, variant: str, local_config, common: dict, spec: GraftSpec):
+    """The grafted policy from a local config (random weights), or from the released checkpoint
+    `variant` with the run's features and sizes (`common`) set on its config; -> (policy, config)."""
+    if local_config is not None:
+        return policy_cls(local_config, graft=spec), local_config
+    config, state = released_checkpoint(variant)
+    for k, v in common.items():
+        setattr(config, k, v)
+    policy = policy_cls(config, graft=spec)
+    load_base_weights(policy, state)
+    return policy, config

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import contextlib
 
-from ..base import Built, GraftSpec, load_base_weights
+from ..base import Built, GraftSpec, construct
 from ..features import Features, stats_tensors
 from .modeling import ADAPTER, GraftedPI05Policy
 from .tiny_patches import tiny_pi05
@@ -21,17 +21,9 @@ def build(variant: str, graft, features: Features, stats=None, device: str = "cp
                   image_resolution=(RESOLUTION, RESOLUTION), input_features=inputs, output_features=outputs)
     tiny = variant == "tiny"
     with tiny_pi05() if tiny else contextlib.nullcontext():
-        if tiny:
-            config = PI05Config(paligemma_variant="tiny_vlm", action_expert_variant="tiny_expert",
-                                tokenizer_max_length=48, dtype="float32", **common)
-            policy = GraftedPI05Policy(config, graft=spec)
-        else:
-            from ..smolvla import _released
-            config, state = _released(variant)
-            for k, v in common.items():
-                setattr(config, k, v)
-            policy = GraftedPI05Policy(config, graft=spec)
-            load_base_weights(policy, state)
+        local = (PI05Config(paligemma_variant="tiny_vlm", action_expert_variant="tiny_expert",
+                            tokenizer_max_length=48, dtype="float32", **common) if tiny else None)
+        policy, config = construct(GraftedPI05Policy, variant, local, common, spec)
         pre, post = make_pi05_pre_post_processors(config, dataset_stats=stats_tensors(stats))
     return Built(policy.to(device), pre, post, spec)
 

@@ -1,7 +1,7 @@
 """SmolVLA-450M (lerobot `SmolVLAPolicy`): configuration (variants) and modeling (the graft)."""
 from __future__ import annotations
 
-from ..base import Built, GraftSpec, load_base_weights
+from ..base import Built, GraftSpec, construct
 from ..features import Features, stats_tensors
 from .configuration import RELEASED, VARIANTS, native_resolution, vlm_dir
 from .modeling import ADAPTER, GraftedSmolVLAPolicy
@@ -17,30 +17,11 @@ def build(variant: str, graft, features: Features, stats=None, device: str = "cp
     side = UNIFIED_RESOLUTION if spec.uses_candidate_encoder else native_resolution(variant)
     common = dict(device=device, chunk_size=features.chunk, n_action_steps=features.chunk,
                   resize_imgs_with_padding=(side, side), input_features=inputs, output_features=outputs)
-    if variant in VARIANTS:
-        config = SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
-        policy = GraftedSmolVLAPolicy(config, graft=spec)
-    else:
-        config, state = _released(variant)
-        for k, v in common.items():
-            setattr(config, k, v)
-        policy = GraftedSmolVLAPolicy(config, graft=spec)
-        load_base_weights(policy, state)
+    local = (SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
+             if variant in VARIANTS else None)
+    policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
     pre, post = make_smolvla_pre_post_processors(config, dataset_stats=stats_tensors(stats))
     return Built(policy.to(device), pre, post, spec)
-
-
-def _released(repo_or_dir: str):
-    """The released checkpoint's config and weights (hub, or a local copy of it)."""
-    from pathlib import Path
-
-    from huggingface_hub import hf_hub_download
-    from lerobot.configs.policies import PreTrainedConfig
-    from safetensors.torch import load_file
-    config = PreTrainedConfig.from_pretrained(repo_or_dir)
-    path = Path(repo_or_dir) / "model.safetensors"
-    weights = path if path.is_file() else hf_hub_download(repo_or_dir, "model.safetensors")
-    return config, load_file(weights)
 
 
 __all__ = ["ADAPTER", "GraftedSmolVLAPolicy", "RELEASED", "VARIANTS", "build", "vlm_dir"]
