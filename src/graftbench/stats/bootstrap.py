@@ -1,0 +1,56 @@
+"""Paired bootstrap over validation episodes, in jax (jit + vmap), checked against numpy.
+
+Every run scored on one validation set (a backbone-suite pair) stores per-episode sums (squared
+error, count). One matrix of resampled episode indices per statistic is drawn from a fixed key
+and applied to *every* run, so differences between encoders get intervals from the same
+resamples. A resample's MSE is sum(sse[idx]) / sum(n[idx]). Paired resampling is the form that
+is fast in jax (one index matrix, vmapped over runs); independent per-run resampling is not.
+The intervals measure validation-set noise for a fixed model, not seed-level uncertainty.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def episode_arrays(rows: list[dict]) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """rows of one validation set -> (episode ids, sse (runs, E), n (runs, E)); episodes must agree."""
+    episodes = sorted(rows[0]["per_episode"], key=int)
+    for r in rows:
+        if sorted(r["per_episode"], key=int) != episodes:
+            raise ValueError("runs scored on different validation episodes cannot be paired")
+    sse = np.array([[r["per_episode"][e]["sse"] for e in episodes] for r in rows], dtype=np.float64)
+    n = np.array([[r["per_episode"][e]["n"] for e in episodes] for r in rows], dtype=np.float64)
+    return episodes, sse, n
+
+
+def indices_numpy(seed: int, resamples: int, episodes: int) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, episodes, size=(resamples, episodes))
+
+
+def resampled_mse_numpy(sse: np.ndarray, n: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """(runs, B): the reference implementation."""
+    return sse[:, idx].sum(-1) / n[:, idx].sum(-1)
+
+
+def resampled_mse_jax(sse: np.ndarray, n: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    import jax
+    import jax.numpy as jnp
+
+    # jax's default precision (float32): toggling x64 globally would also change its random streams
+    @jax.jit
+    def all_runs(s, c, i):
+        one = lambda s_run, c_run: jnp.take(s_run, i).sum(-1) / jnp.take(c_run, i).sum(-1)
+        return jax.vmap(one)(s, c)
+
+    return np.asarray(all_runs(jnp.asarray(sse, jnp.float32), jnp.asarray(n, jnp.float32), jnp.asarray(idx, jnp.int32)))
+
+
+def indices_jax(seed: int, resamples: int, episodes: int) -> np.ndarray:
+    import jax
+    key = jax.random.key(seed, impl="rbg")
+    return np.asarray(jax.random.randint(key, (resamples, episodes), 0, episodes, dtype="int32"))
+
+
+def intervals(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = np.percentile(values, [(1 - level) / 2 * 100, (1 + level) / 2 * 100], axis=-1)
+    return lo, hi

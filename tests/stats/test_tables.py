@@ -1,0 +1,108 @@
+"""Stats from results rows, against hand-computed values."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from graftbench.stats import bootstrap, tables
+
+
+def _row(b, s, e, seed, mse, p="P1"):
+    return {"backbone": b, "suite": s, "encoder": e, "protocol": p, "seed": seed, "val_mse": mse}
+
+
+ROWS = [_row("smolvla", "spatial", "siglip_base", 42, 0.10), _row("smolvla", "spatial", "siglip_base", 43, 0.12),
+        _row("smolvla", "spatial", "dinov2_small", 42, 0.11), _row("smolvla", "spatial", "dinov2_small", 43, 0.14),
+        _row("pi05", "spatial", "siglip_base", 42, 0.05), _row("pi05", "spatial", "siglip_base", 43, 0.03),
+        _row("pi05", "spatial", "dinov2_small", 42, 0.04), _row("pi05", "spatial", "dinov2_small", 43, 0.035)]
+
+
+def test_cell_summary_by_hand():
+    s = tables.cell_summary(ROWS)
+    c = s[("smolvla", "spatial", "dinov2_small", "P1")]
+    assert c["mean"] == pytest.approx(0.125) and c["n"] == 2
+    assert c["std"] == pytest.approx(math.sqrt(((0.11 - 0.125) ** 2 + (0.14 - 0.125) ** 2) / 1))  # ddof 1
+    assert c["delta_vs_best"] == pytest.approx(0.125 - 0.11)
+    assert s[("smolvla", "spatial", "siglip_base", "P1")]["delta_vs_best"] == 0
+
+
+def test_directional_counts():
+    d = tables.directional(ROWS)
+    assert d[("smolvla", "spatial")] == {"seeds": [42, 43], "siglip_base_lower": 2, "dinov2_small_lower": 0}
+    assert d[("pi05", "spatial")] == {"seeds": [42, 43], "siglip_base_lower": 1, "dinov2_small_lower": 1}
+
+
+def test_exact_permutation_counts():
+    p = tables.permutation_p([1, 2, 3, 4], [2, 1, 3, 4])
+    assert p["orderings"] == 24 and p["rho"] == pytest.approx(0.8)
+    assert p["p_one_sided_greater"] == pytest.approx(4 / 24)   # identity + 3 adjacent swaps
+    assert p["p_two_sided"] == pytest.approx(8 / 24)
+    q = tables.permutation_p([1, 2, 3], [1, 2, 3])
+    assert q["p_one_sided_greater"] == pytest.approx(1 / 6) and q["p_two_sided"] == pytest.approx(2 / 6)
+
+
+def test_rank_correlation_on_the_papers_spatial_means():
+    means = {("smolvla", "spatial", "siglip_base", "P1"): 0.0706, ("smolvla", "spatial", "dinov2_small", "P1"): 0.0734,
+             ("smolvla", "spatial", "fastvit_sa12", "P1"): 0.0929, ("smolvla", "spatial", "repvit_m1", "P1"): 0.1557,
+             ("pi05", "spatial", "siglip_base", "P1"): 0.0267, ("pi05", "spatial", "dinov2_small", "P1"): 0.0256,
+             ("pi05", "spatial", "fastvit_sa12", "P1"): 0.0283, ("pi05", "spatial", "repvit_m1", "P1"): 0.0459}
+    r = tables.rank_correlation({k: {"mean": v} for k, v in means.items()}, "spatial")
+    assert r["rho"] == pytest.approx(0.8) and r["kendall_tau"] == pytest.approx(4 / 6)
+    assert r["p_one_sided_greater"] == pytest.approx(1 / 6) and r["p_two_sided"] == pytest.approx(1 / 3)
+
+
+def test_top1_transfer_event():
+    s = tables.cell_summary(ROWS)
+    t = tables.top1_transfer(ROWS, s, "spatial")
+    assert t["top1_small"] == "siglip_base" and t["top1_large"] == "dinov2_small"
+    assert t["seed_top1_large"] == {42: "dinov2_small", 43: "siglip_base"} and not t["large_top1_seed_stable"]
+    assert t["non_reliable_transfer"] is True
+
+
+def test_effect_sizes_are_descriptive():
+    s = tables.cell_summary(ROWS)
+    e = tables.effect_sizes(s, ("smolvla", "spatial", "siglip_base", "P1"), ("smolvla", "spatial", "dinov2_small", "P1"))
+    sd = math.sqrt((0.02 ** 2 / 2 + 0.03 ** 2 / 2) / 2)  # pooled: each std^2 = diff^2 / 2 with two seeds
+    assert e["cohen_d"] == pytest.approx((0.11 - 0.125) / sd)
+    assert e["paired_t"] == pytest.approx(-0.015 / (math.sqrt(((-0.01 + 0.015) ** 2 + (-0.02 + 0.015) ** 2)) / math.sqrt(2)))
+    assert "descriptive" in e["label"]
+
+
+def _runs(rng, runs=5, episodes=30):
+    return [{"per_episode": {str(e): {"sse": float(rng.uniform(1, 3)), "n": float(rng.integers(300, 400))}
+                             for e in range(episodes)}} for _ in range(runs)]
+
+
+def test_paired_bootstrap_jax_equals_numpy():
+    rng = np.random.default_rng(0)
+    eps, sse, n = bootstrap.episode_arrays(_runs(rng))
+    idx = bootstrap.indices_jax(7, 2000, len(eps))
+    assert idx.min() >= 0 and idx.max() < len(eps) and idx.shape == (2000, len(eps))
+    np.testing.assert_allclose(bootstrap.resampled_mse_jax(sse, n, idx), bootstrap.resampled_mse_numpy(sse, n, idx),
+                               rtol=2e-6)  # float32 in jax, float64 in numpy
+    # the identity resample gives each run's own MSE
+    ident = np.arange(len(eps))[None]
+    np.testing.assert_allclose(bootstrap.resampled_mse_numpy(sse, n, ident)[:, 0], sse.sum(1) / n.sum(1))
+    # fixed key: the same indices every time
+    assert np.array_equal(idx, bootstrap.indices_jax(7, 2000, len(eps)))
+
+
+def test_paired_differences_are_tighter_than_unpaired():
+    """Sharing the resample across runs cancels the episode effect common to both runs."""
+    rng = np.random.default_rng(1)
+    base = rng.uniform(1, 5, 40)
+    rows = [{"per_episode": {str(e): {"sse": float(base[e] * f), "n": 100.0} for e in range(40)}} for f in (1.0, 1.02)]
+    _, sse, n = bootstrap.episode_arrays(rows)
+    paired = bootstrap.resampled_mse_numpy(sse, n, bootstrap.indices_numpy(0, 4000, 40))
+    unpaired = np.stack([bootstrap.resampled_mse_numpy(sse[i:i + 1], n[i:i + 1], bootstrap.indices_numpy(i + 1, 4000, 40))[0]
+                         for i in range(2)])
+    assert np.std(paired[1] - paired[0]) < 0.2 * np.std(unpaired[1] - unpaired[0])
+
+
+def test_unpaired_validation_sets_are_refused():
+    a = {"per_episode": {"1": {"sse": 1.0, "n": 1.0}}}
+    b = {"per_episode": {"2": {"sse": 1.0, "n": 1.0}}}
+    with pytest.raises(ValueError, match="cannot be paired"):
+        bootstrap.episode_arrays([a, b])
