@@ -5,7 +5,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 
 from tests.conftest import ROOT, SMOKE_CELLS
 

@@ -3,7 +3,6 @@ trained tensors (recipe.train). Cached cells read the features stage's tokens.
 """
 from __future__ import annotations
 
-import json
 
 import torch
 
