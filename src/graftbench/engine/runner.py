@@ -95,6 +95,7 @@ class Workspace:
         self.results_dir = Path(results_root) / self.profile.name
         self.nodes: dict[str, list[Node]] = {name: self._expand(spec) for name, spec in self.pipeline.stages.items()}
         self._code: dict[str, dict] = {}
+        self._index: dict[str, str] = {}  # node label -> store folder, written once per run
 
     # ---- structure ---------------------------------------------------------------------------
     def _expand(self, spec: StageSpec) -> list[Node]:
@@ -252,6 +253,7 @@ class Workspace:
                     else:
                         report.failed[node.label] = error
         self._collect(done, names)
+        self._write_index()
         return report
 
     def _collect(self, done: dict[str, dict], ran_stages: list[str]) -> None:
@@ -349,24 +351,37 @@ class Workspace:
                 for up in node.stage.needs if self.pipeline.stages[up].matrix is not None}
 
     def _after(self, node: Node, key: str) -> None:
-        """Point the profile's ref at this artifact and refresh its published copies."""
-        self.store.write_ref(self.profile.name, node.stage.name, node.cell_id, key)
+        """Point the profile's ref at this artifact and refresh its published copies.
+
+        On a no-op run nothing changes, so nothing is written (refs are fsynced files)."""
+        ref = self.store.read_ref(self.profile.name, node.stage.name, node.cell_id)
+        unchanged = ref is not None and ref["key"] == key
+        if not unchanged:
+            self.store.write_ref(self.profile.name, node.stage.name, node.cell_id, key)
         for rel in node.stage.publish:
             src = self.store.out_dir(key) / rel
             if not src.exists():
                 continue
             dest = self.results_dir / (rel if node.cell_id is None else Path(node.stage.name) / node.cell_id / rel)
+            if unchanged and dest.exists() and dest.stat().st_size == src.stat().st_size:
+                continue
             dest.parent.mkdir(parents=True, exist_ok=True)
             tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
             shutil.copyfile(src, tmp)
             os.replace(tmp, dest)
-        index = self.results_dir / "artifacts.json"
+        self._index[node.label] = str(self.store.out_dir(key))
+
+    def _write_index(self) -> None:
+        """results/<profile>/artifacts.json: node -> store folder, merged with what was there."""
+        if not self._index:
+            return
+        path = self.results_dir / "artifacts.json"
         try:
-            data = json.loads(index.read_text())
+            data = json.loads(path.read_text())
         except (FileNotFoundError, json.JSONDecodeError):
             data = {}
-        data[node.label] = str(self.store.out_dir(key))
-        write_json_atomic(index, data)
+        if any(data.get(k) != v for k, v in self._index.items()):
+            write_json_atomic(path, {**data, **self._index})
 
 
 @dataclasses.dataclass
