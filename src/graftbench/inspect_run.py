@@ -7,11 +7,11 @@ Open the file with `rerun <file>.rrd`.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from .data.frame_cache import FrameCache
 from .recipe import mcap_log
 
 
@@ -38,9 +38,7 @@ def write_rrd(ws, run: str, episode: int | None, out: Path | None) -> Path:
     if episode not in episodes:
         raise SystemExit(f"episode {episode} is not in this run's validation set {episodes}")
     frames_ref = ws.store.read_ref(ws.profile.name, "frames", None)
-    cache_dir = ws.store.out_dir(frames_ref["key"]) / node.cell["suite"]
-    meta = json.loads((cache_dir / "meta.json").read_text())
-    images = {c: np.load(cache_dir / f"{c}.npy", mmap_mode="r") for c in meta["cameras"]}
+    images = FrameCache(ws.store.out_dir(frames_ref["key"]) / node.cell["suite"]).images
     out = out or ws.results_dir / "inspect" / f"{node.cell_id.replace(',', '_').replace('=', '-')}_ep{episode}.rrd"
     out.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("graftbench", recording_id=manifest["key"][:16])

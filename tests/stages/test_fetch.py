@@ -8,7 +8,6 @@ import pytest
 import yaml
 
 from graftbench.data import hashes
-from graftbench.engine.errors import ConfigError
 from graftbench.engine.runner import Workspace
 from tests.conftest import ROOT, out_dir
 
@@ -121,7 +120,3 @@ def test_paper_profile_refuses_unpinned_datasets_before_downloading(tmp_path):
     ws = Workspace(ROOT, "paper", store_root=tmp_path / "store")
     report = ws.run(["fetch"])
     assert "revision: not pinned" in report.failed["fetch"]
-
-
-def test_config_error_type_is_kept():
-    assert issubclass(ConfigError, Exception)

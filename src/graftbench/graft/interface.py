@@ -71,8 +71,12 @@ class AvgPoolHead(nn.Module):
         self.pool = nn.AdaptiveAvgPool2d(s.grid)
         self.projector = Projector(s.channels, s.width)
 
+    def pooled(self, grid: torch.Tensor) -> torch.Tensor:
+        """The frozen part: (B, C, H, W) -> (B, grid^2, C), what the feature cache stores."""
+        return self.pool(grid).flatten(2).transpose(1, 2)
+
     def forward(self, grid: torch.Tensor) -> torch.Tensor:
-        return self.projector(self.pool(grid).flatten(2).transpose(1, 2))
+        return self.projector(self.pooled(grid))
 
 
 class AttnPoolHead(nn.Module):
@@ -206,8 +210,7 @@ class GraftedVision(nn.Module):
 
     def pooled_features(self, image: torch.Tensor) -> torch.Tensor:
         """What the feature cache stores: the frozen encoder's grid, average-pooled (B, grid^2, C)."""
-        grid = self.grid_features(image)
-        return self.head.pool(grid.float()).flatten(2).transpose(1, 2)
+        return self.head.pooled(self.grid_features(image).float())
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         if self._precomputed is not None:

@@ -38,7 +38,7 @@ def evaluate(built, data: CellData, tokens, sampling_seed: int, control_seed: in
         idx = list(range(start, min(start + batch_size, len(windows))))
         items = [windows[i] for i in idx]
         raw = collate(items)
-        batch = pre({k: v for k, v in raw.items()})
+        batch = pre(dict(raw))  # a copy: the processors may replace entries, and raw units are needed below
         obs = {k: v for k, v in batch.items() if k != "action"}
         frames = [int(windows.starts[i]) for i in idx]
         cached = vision.precomputed(tokens.per_camera(frames)) if tokens is not None else contextlib.nullcontext()

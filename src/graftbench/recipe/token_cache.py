@@ -53,7 +53,7 @@ def compute(vision_by_grid: dict, cache, frames: np.ndarray, out: Path, batch: i
             image = frame_batch(cache, idx, cam)
             grid = next(iter(vision_by_grid.values())).grid_features(image).float()  # one encoder pass
             for g, vision in vision_by_grid.items():
-                pooled = vision.head.pool(grid).flatten(2).transpose(1, 2).numpy()
+                pooled = vision.head.pooled(grid).numpy()
                 if g not in arrays:
                     arrays[g] = np.lib.format.open_memmap(out / f"tokens_g{g}.npy", mode="w+", dtype=np.float32,
                                                           shape=(len(frames), len(cameras), *pooled.shape[1:]))

@@ -22,12 +22,9 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
-import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
+
+from ..generated import generated_dir
 
 VOCAB = 512
 TINY_GEMMA = {
@@ -66,15 +63,12 @@ def tokenizer_dir() -> Path:
     """A small BPE tokenizer standing in for the hub's paligemma tokenizer (generated once)."""
     corpus = [f"Task: pick up the block and place it in the tray, State: {' '.join(map(str, range(j, j + 8)))};\nAction: "
               for j in range(256)]
-    digest = hashlib.sha256(json.dumps([VOCAB, corpus]).encode()).hexdigest()[:16]
-    root = Path(os.environ.get("GRAFTBENCH_CACHE", Path.home() / ".cache" / "graftbench"))
-    final = root / f"pi05-tokenizer-{digest}"
-    if (final / "tokenizer.json").is_file():
-        return final
+    return generated_dir("pi05-tokenizer", [VOCAB, corpus], "tokenizer.json", lambda out: _write_tokenizer(out, corpus))
+
+
+def _write_tokenizer(out: Path, corpus: list[str]) -> None:
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, processors, trainers
     from transformers import PreTrainedTokenizerFast
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}-"))
     tok = Tokenizer(models.BPE())
     tok.pre_tokenizer, tok.decoder = pre_tokenizers.ByteLevel(add_prefix_space=False), decoders.ByteLevel()
     tok.train_from_iterator(corpus, trainers.BpeTrainer(vocab_size=VOCAB, show_progress=False,
@@ -82,12 +76,7 @@ def tokenizer_dir() -> Path:
                                                         initial_alphabet=pre_tokenizers.ByteLevel.alphabet()))
     tok.post_processor = processors.TemplateProcessing(single="<bos> $A", special_tokens=[("<bos>", 2)])
     PreTrainedTokenizerFast(tokenizer_object=tok, bos_token="<bos>", eos_token="<eos>", pad_token="<pad>",
-                            unk_token="<unk>").save_pretrained(tmp)
-    try:
-        os.rename(tmp, final)
-    except OSError:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return final
+                            unk_token="<unk>").save_pretrained(out)
 
 
 @contextlib.contextmanager

@@ -18,12 +18,9 @@ one can be reloaded by another process.
 """
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
+
+from ..generated import generated_dir
 
 SPECIAL = ["<|endoftext|>", "<|im_start|>", "<|im_end|>", "<end_of_utterance>",
            "<fake_token_around_image>", "<global-img>", "<image>", "<video>"]
@@ -49,26 +46,12 @@ VARIANTS = {
 RELEASED = "lerobot/smolvla_base"
 
 
-def cache_root() -> Path:
-    return Path(os.environ.get("GRAFTBENCH_CACHE", Path.home() / ".cache" / "graftbench"))
-
-
 def vlm_dir(variant: str) -> Path:
     """The generated VLM folder of a local variant (created on first use)."""
     import transformers
     spec = VARIANTS[variant]
-    digest = hashlib.sha256(json.dumps([spec, SPECIAL, CORPUS, transformers.__version__], sort_keys=True).encode()).hexdigest()[:16]
-    final = cache_root() / f"smolvlm-{variant}-{digest}"
-    if (final / "config.json").is_file():
-        return final
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}-"))
-    _write_vlm_dir(tmp, spec)
-    try:
-        os.rename(tmp, final)
-    except OSError:  # another process won the race; theirs is identical
-        shutil.rmtree(tmp, ignore_errors=True)
-    return final
+    return generated_dir(f"smolvlm-{variant}", [spec, SPECIAL, CORPUS, transformers.__version__], "config.json",
+                         lambda out: _write_vlm_dir(out, spec))
 
 
 def _write_vlm_dir(out: Path, spec: dict) -> None:
