@@ -1,7 +1,7 @@
 # The two commands a newcomer needs (see README):
 #   make demo   set up, then run the main job on the embedded default (smoke profile)
 #   make test   set up, then run the test suite
-.PHONY: demo test setup bench clean
+.PHONY: demo test lint setup bench clean
 
 setup:
 	scripts/setup.sh
@@ -11,6 +11,9 @@ demo: setup
 
 test: setup
 	.venv/bin/python -m pytest
+
+lint:
+	scripts/lint.sh
 
 bench: setup
 	.venv/bin/python bench/noop.py

@@ -45,6 +45,7 @@ protocol_constants:
   chunk: 50
   fps: 10
   image_size: 224
+  encoder_input: 224       # the candidate encoder sees the unified 224x224 image
   val_fraction: 0.2
   lora_rank: 8
 
@@ -60,5 +61,6 @@ bindings:
   chunk: split.chunk
   fps: data.features.fps
   image_size: frames.size
+  encoder_input: train.encoder_input
   val_fraction: split.val_fraction
   lora_rank: train.lora_rank

@@ -37,7 +37,7 @@ stages:
     description: frozen-encoder tokens of every window-start frame, pooled to each backbone's grid (shared cache)
     entry: graftbench.stages.features:run
     needs: [split, frames]
-    params: [features, "encoders.{encoder}", train.normalisation]
+    params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
     matrix: features
     outputs: [features.json]
 
@@ -73,17 +73,26 @@ stages:
     outputs: [controls.json]
     publish: [controls.json]
 
+  latency:
+    description: batch-1 224x224 forward latency of each candidate encoder (median of 100), labelled with the device
+    entry: graftbench.stages.latency:run
+    params: [latency]
+    outputs: [latency.json]
+    publish: [latency.json]
+
   stats:
-    description: tables, rank statistics, bootstrap intervals, figures (from the results log only)
+    description: tables, rank statistics, bootstrap intervals, figures (from the results rows only)
     entry: graftbench.stages.stats:run
-    needs: [evaluate, controls]
-    params: [stats]
-    planned: true
+    needs: [evaluate, controls, latency, fetch]
+    params: [stats, encoders, backbones]
+    files: [paper/released.yaml]
+    outputs: [stats.json, generated/tab_main.tex, generated/fig_ranking.png, generated/fig_ranking.pdf]
+    publish: [stats.json]
 
   paper:
     description: the LaTeX report built with latexmk from the generated tables and figures
     entry: graftbench.stages.paper:run
     needs: [stats]
     files: [paper/*.tex]
-    params: [stats]
-    planned: true
+    outputs: [report.pdf]
+    publish: [report.pdf]

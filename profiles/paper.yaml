@@ -39,6 +39,7 @@ train:
   checkpoint_every: 500
   precision: {cuda: bf16, cpu: fp32}
   normalisation: unified   # or: official (each encoder's own mean/std)
+  encoder_input: 224
   threads: 8
 
 backbones:
@@ -71,6 +72,8 @@ evaluate:
   control_seed: 0
   batch_size: 8
 
+latency: {size: 224, iterations: 100, warmup: 5, threads: 8}
+
 stats:
   bootstrap: {resamples: 10000, seed: 0}
 
@@ -87,4 +90,5 @@ matrix:
     - {protocol: [avgpool_ablation, attnpool, perceiver]}
 
 executor:
+  local: {workers: null}   # one worker per visible GPU
   slurm: {partition: gpu, gpus_per_node: 1, cpus_per_task: 8, mem_gb: 64, timeout_min: 420, array_parallelism: 16}

@@ -17,16 +17,16 @@ data:
     spatial:
       kind: synthetic
       generator: synthetic_spatial
-      episodes: 16
-      length: [56, 64]
+      episodes: 64
+      length: [52, 58]
       image_size: 128
       seed: 0
       manifest: data_hashes/synthetic_spatial.json
     object:
       kind: synthetic
       generator: synthetic_object
-      episodes: 16
-      length: [56, 64]
+      episodes: 64
+      length: [52, 58]
       image_size: 128
       seed: 1
       manifest: data_hashes/synthetic_object.json
@@ -42,11 +42,12 @@ frames:
 
 train:
   steps: 100
-  optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
+  optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
   lora_rank: 8
   checkpoint_every: 10
   precision: {cuda: bf16, cpu: fp32}
   normalisation: unified   # or: official (each encoder's own mean/std)
+  encoder_input: 112       # deviation (below): candidate encoders see 112x112
   threads: 1
 
 backbones:
@@ -56,12 +57,12 @@ backbones:
     variant: tiny
     batch: {micro: 8, accumulation: 1}
     pool_grid: 8
-    pretrain: {steps: 300, lr: 3.0e-4, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
   pi05:
     variant: tiny
     batch: {micro: 2, accumulation: 4}
     pool_grid: 16
-    pretrain: {steps: 300, lr: 3.0e-4, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
 
 encoders:
   native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone
@@ -80,6 +81,8 @@ evaluate:
   control_seed: 0
   batch_size: 8
 
+latency: {size: 224, iterations: 100, warmup: 5, threads: 1}
+
 stats:
   bootstrap: {resamples: 1000, seed: 0}
 
@@ -95,5 +98,11 @@ matrix:
     - {protocol: P2}
     - {protocol: [avgpool_ablation, attnpool, perceiver]}
 
+executor:
+  # two cells side by side, one thread each: on 2 cores about twice the throughput of one worker
+  local: {workers: 2}
+
 freeze_overrides:
   steps: CPU smoke run; the frozen 2,000 steps take ~9 GPU-minutes per SmolVLA run
+  optimizer: CPU smoke run; with 100 steps instead of 2,000, a 10x learning rate (1e-3) lets the projector learn (see README, smoke signal)
+  encoder_input: CPU smoke run; 112 px is 4x cheaper per encoder pass (SigLIP-B 1.0 s vs 4.4 s per 16 images, one thread) and the synthetic scenes are 128 px

@@ -9,6 +9,7 @@ export UV_PYTHON_DOWNLOADS=never
 
 missing=()
 while read -r pkg; do
+  case "$pkg" in '# --- tests only'*) [ -n "${SETUP_SKIP_TEST_PACKAGES:-}" ] && break ;; esac
   case "$pkg" in ''|'#'*) continue ;; esac
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done < scripts/apt-packages.txt
@@ -33,5 +34,5 @@ if [ -z "$UV" ]; then
   fi
   export PYTHONPATH=".tools/uv${PYTHONPATH:+:$PYTHONPATH}"
 fi
-"$UV" sync --frozen --python "$PY" --quiet
+"$UV" sync --frozen --compile-bytecode --python "$PY" --quiet
 echo "setup: .venv ready ($(.venv/bin/python --version), $("$UV" --version))" >&2

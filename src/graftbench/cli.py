@@ -13,7 +13,7 @@ from .engine.errors import FreezeViolation, GraftbenchError
 def _workspace(args):
     from .engine.runner import Workspace, find_root
     root = Path(args.root).resolve() if args.root else find_root()
-    return Workspace(root, args.profile, Path(args.store) if args.store else None,
+    return Workspace(root, args.profile or "smoke", Path(args.store) if args.store else None,
                      exploratory=getattr(args, "exploratory", False),
                      results_root=Path(args.results) if args.results else None)
 
@@ -28,7 +28,7 @@ def cmd_run(args) -> int:
         devs = ", ".join(f"{d['constant']}={d['profile']} (frozen {d['frozen']})" for d in ws.deviations)
         print(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}", file=sys.stderr)
     report = ws.run(args.stages or None, force=args.force, only=args.only, dry_run=args.dry_run,
-                    executor=args.executor)
+                    executor=args.executor, workers=args.workers)
     print(f"{ws.profile.name}: {report.summary()} in {time.perf_counter() - t0:.2f}s", file=sys.stderr)
     for label, err in report.failed.items():
         print(f"FAILED {label}: {err}", file=sys.stderr)
@@ -78,6 +78,8 @@ def cmd_verify(args) -> int:
         ws = _workspace(args)
         rows += [{"id": r["id"], "where": r["where"], "released": "-", "recomputed": r["detail"], "tolerance": "-",
                   "status": r["status"]} for r in verify_store(ws)]
+    if args.only == "results" or (args.only is None and args.profile):
+        rows += _results_rows(_workspace(args))
     failed = [r for r in rows if r["status"] != "pass"]
     if args.json:
         print(json.dumps(rows, indent=1))
@@ -89,6 +91,20 @@ def cmd_verify(args) -> int:
                   f"{r['where']}" + (f"\n{'':<6} {'':<{w}}  note: {r['note']}" if r.get("note") else ""))
         print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
     return 1 if failed else 0
+
+
+def _results_rows(ws) -> list[dict]:
+    """results/<profile>/runs.jsonl against the released cells and top-1s; stamps; data digests."""
+    from .stats import compare as cmp
+    rows = cmp.load_rows(ws.results_dir / "runs.jsonl")
+    out = cmp.compare(rows, cmp.released_values(), ws.profile.name) + cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name)
+    ref = ws.store.read_ref(ws.profile.name, "fetch", "_")
+    if ref is None:
+        out.append({"id": "data:fetch", "where": "fetch", "released": "-", "recomputed": "no fetch artifact",
+                    "tolerance": "-", "status": "fail"})
+    else:
+        out += cmp.data_checks(ws.store.out_dir(ref["key"]) / "datasets.json", ws.root)
+    return out
 
 
 def cmd_inspect(args) -> int:
@@ -112,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="graftbench", description=(
         "Reproduce the frozen-backbone grafting study: a DAG of cached, stamped stages (pipeline.yaml)."))
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--profile", default="smoke", help="profile name under profiles/ or a YAML path (default: smoke)")
+    common.add_argument("--profile", help="profile name under profiles/ or a YAML path (default: smoke)")
     common.add_argument("--root", help="repository root (default: the folder holding pipeline.yaml)")
     common.add_argument("--store", help="artifact store (default: $GRAFTBENCH_STORE or .graftbench/store)")
     common.add_argument("--results", help="stable result paths root (default: $GRAFTBENCH_RESULTS or results/)")
@@ -124,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", help="only matrix cells matching key=val[,key=val]; 'a|b' for alternatives")
     r.add_argument("--dry-run", action="store_true", help="print what would run, run nothing")
     r.add_argument("--executor", choices=["local", "slurm"], default="local")
+    r.add_argument("--workers", type=int, help="local executor: cells run side by side (default: the profile's "
+                   "executor.local.workers, else one per visible GPU, else 1)")
     r.add_argument("--exploratory", action="store_true",
                    help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream")
     r.set_defaults(func=cmd_run)
@@ -140,7 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", parents=[common],
                        help="recompute the paper's derived numbers; re-hash the profile's artifacts and check their stamps")
     v.add_argument("--json", action="store_true", help="rows as a JSON list (id, where, released, recomputed, tolerance, status)")
-    v.add_argument("--only", choices=["claims", "artifacts"], help="one of the two checks")
+    v.add_argument("--only", choices=["claims", "artifacts", "results"],
+                   help="one check: the paper's claims, the store's artifacts, or (with --profile) the profile's "
+                        "results against the released numbers, their stamps and data digests")
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("inspect", parents=[common], help="write one run as a Rerun .rrd (no viewer needed)")

@@ -54,7 +54,7 @@ def test_split_stage_outputs(smoke):
     datasets = json.loads((fetch / "datasets.json").read_text())
     for suite, s in split.items():
         assert not set(s["train_episodes"]) & set(s["val_episodes"])
-        assert len(s["val_episodes"]) == round(0.2 * 16)
+        assert len(s["val_episodes"]) == round(0.2 * datasets[suite]["episodes"]) == 13
         root = fetch / datasets[suite]["folder"]
         eps = {e["episode_index"]: e for e in lerobot_io.episodes(root, datasets[suite]["repo_id"])}
         for part in ("train", "val"):

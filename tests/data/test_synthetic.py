@@ -96,4 +96,4 @@ def test_fetched_suite_has_the_libero_layout(smoke, suite):
     assert meta["features"]["action"]["shape"] == [7]
     for cam in synthetic.CAMERAS:
         assert meta["features"][cam]["dtype"] == "image"
-    assert info["episodes"] == 16
+    assert info["episodes"] == 64

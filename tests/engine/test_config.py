@@ -114,7 +114,8 @@ def test_shipped_profiles_load(profile):
     from pathlib import Path
     from graftbench.engine.runner import Workspace
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
-    assert [d["constant"] for d in ws.deviations] == (["steps"] if profile == "smoke" else [])
+    expected = ["steps", "optimizer", "encoder_input"] if profile == "smoke" else []
+    assert [d["constant"] for d in ws.deviations] == expected
 
 
 def test_profiles_have_the_same_keys():
@@ -131,4 +132,4 @@ def test_profiles_have_the_same_keys():
         return out
 
     smoke, paper = (yaml.safe_load((root / "profiles" / f"{p}.yaml").read_text()) for p in ("smoke", "paper"))
-    assert keys(smoke) - {"freeze_overrides"} == keys(paper) - {"executor"}
+    assert keys(smoke) - {"freeze_overrides", "executor"} == keys(paper) - {"freeze_overrides", "executor"}

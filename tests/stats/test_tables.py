@@ -106,3 +106,43 @@ def test_unpaired_validation_sets_are_refused():
     b = {"per_episode": {"2": {"sse": 1.0, "n": 1.0}}}
     with pytest.raises(ValueError, match="cannot be paired"):
         bootstrap.episode_arrays([a, b])
+
+
+FOUR = [_row("smolvla", "object", e, seed, m + 0.001 * (seed - 42))
+        for e, m in (("siglip_base", 0.06), ("dinov2_small", 0.07), ("fastvit_sa12", 0.08), ("repvit_m1", 0.13))
+        for seed in (42, 43)]
+
+
+def test_confounds_against_the_grafting_rank():
+    meta = {"siglip_base": {"params_m": 92.9, "imagenet_top1": 76.0, "latency_ms": 30.0},
+            "dinov2_small": {"params_m": 22.1, "imagenet_top1": 81.1, "latency_ms": 10.0},
+            "fastvit_sa12": {"params_m": 10.6, "imagenet_top1": 80.9, "latency_ms": 12.0},
+            "repvit_m1": {"params_m": 4.7, "imagenet_top1": 78.5, "latency_ms": 5.0}}
+    c = tables.confounds(tables.cell_summary(FOUR), meta)["smolvla/object"]
+    assert c["rank"] == [2, 3, 4, 1]                  # dinov2, fastvit, repvit, siglip (sorted names)
+    assert c["params_m"] == pytest.approx(-1.0)        # more parameters, better rank, in every position
+    # latency ranks 2, 3, 1, 4 vs grafting ranks 2, 3, 4, 1: sum d^2 = 18, rho = 1 - 6*18/60
+    assert c["latency_ms"] == pytest.approx(-0.8)
+    # ImageNet ranks 4, 3, 2, 1 vs 2, 3, 4, 1: sum d^2 = 8, rho = 1 - 6*8/60
+    assert c["imagenet_top1"] == pytest.approx(0.2)
+
+
+def test_seed_sufficiency_by_hand():
+    rows = [_row("pi05", "object", "siglip_base", 42, 0.020), _row("pi05", "object", "siglip_base", 43, 0.022),
+            _row("pi05", "object", "dinov2_small", 42, 0.021), _row("pi05", "object", "dinov2_small", 43, 0.023)]
+    s = tables.seed_sufficiency(tables.cell_summary(rows))["pi05/object"]
+    sd = math.sqrt(2 * 0.001 ** 2)                     # std of (x, x + 0.002), ddof 1
+    assert s["top1"] == "siglip_base" and s["gap"] == pytest.approx(0.001)
+    assert s["pooled_std"] == pytest.approx(sd)
+    assert s["seeds_needed"] == math.ceil(2 * (2 * sd / 0.001) ** 2) == 16
+
+
+def test_native_anchor_and_protocol_pairs():
+    rows = FOUR + [_row("smolvla", "object", "native", 42, 0.05, "native"), _row("smolvla", "object", "native", 43, 0.07, "native"),
+                   {**_row("smolvla", "object", "siglip_base", 42, 0.05, "P2"), "trainable_params": 10}]
+    summary = tables.cell_summary(rows)
+    a = tables.native_anchor(summary)["smolvla/object"]
+    assert a["native_mean"] == pytest.approx(0.06) and a["best_encoder"] == "siglip_base"
+    assert a["grafted_minus_native"] == pytest.approx(0.0605 - 0.06)
+    p = tables.protocol_pairs(rows, "P2", "P1")
+    assert p == {"smolvla/object/siglip_base": {"P2": 0.05, "P1": 0.06, "P2_trainable": 10, "P1_trainable": None}}

@@ -45,6 +45,7 @@ class GraftSpec:
     normalisation: str = "unified"
     lora_rank: int = 8
     seed: int = 0            # initialises the trainable head (and LoRA); not the frozen weights
+    input_size: int | None = None  # the candidate encoder's input side (None: the frame as served)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -97,7 +98,7 @@ def apply_graft(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> None:
         if proto.lora:
             add_lora(encoder, spec.lora_rank)
         iface = InterfaceSpec(encoder.channels, adapter.width(policy), spec.grid, proto.pool,
-                              spec.normalisation, proto.image_control)
+                              spec.normalisation, proto.image_control, spec.input_size)
         _install(owner, GraftedVision(iface, encoder))
         adapter.drop_native(owner, False)
     set_trainable(policy, adapter, spec)

@@ -8,13 +8,14 @@ read `lerobot/libero_*_image`.
 synthetic_spatial
     Three squares (red target, green and blue distractors) appear in every episode at random
     positions. The end effector moves toward the red square; action dims 0-1 are the remaining
-    displacement to it. The target position is in the image only: not in the state, not in the
-    task text (identical for every episode). Every image has the same colour histogram up to
+    displacement to it, times REACH_GAIN (3), so that they are the largest share of the action
+    and a model blind to them is clearly worse. The target position is in the image only: not in
+    the state, not in the task text (identical for every episode). Every image has the same colour histogram up to
     the squares' overlap with nothing, so a pixel shuffle keeps the histogram and destroys the signal.
 
 synthetic_object
-    One square whose colour (one of four) decides the whole action profile; its position is
-    random and irrelevant. Global colour statistics carry all of the signal, so the suite is
+    One large square (a quarter of the image side) whose colour (one of four) decides the whole
+    action profile; its position is random and irrelevant. Global colour statistics carry all of the signal, so the suite is
     shuffle-tolerant by design.
 
 Generation is deterministic for a given seed. It runs in a child process (`generate_in_subprocess`)
@@ -37,6 +38,7 @@ STATE_DIM, ACTION_DIM, FPS = 8, 7, 10
 CAMERAS = ("observation.images.image", "observation.images.wrist_image")
 COLOURS = {"red": (220, 40, 40), "green": (40, 200, 60), "blue": (50, 70, 230), "yellow": (230, 210, 40)}
 OBJECT_CLASSES = ("red", "green", "blue", "yellow")
+REACH_GAIN = 3.0
 TASKS = {"synthetic_spatial": "pick up the red block and place it in the tray",
          "synthetic_object": "pick up the block and place it in the tray"}
 
@@ -103,10 +105,11 @@ def episode_spatial(rng, length: int, size: int) -> dict:
     target = objs[0]
     ee0 = rng.uniform(-0.8, 0.8, size=2)
     phase = np.arange(length) / (length - 1)
-    reach = np.minimum(1.0, phase / 0.6)[:, None]
+    reach = np.minimum(1.0, phase / 0.9)[:, None]
     ee = ee0 + (target - ee0) * reach
-    # dims 0-1: the remaining displacement to the red block, which only the image can tell
-    action, state = _assemble(target - ee, ee, _phase_dims(phase, rng.uniform(0, np.pi)))
+    # dims 0-1: the remaining displacement to the red block (x REACH_GAIN), which only the image can
+    # tell; the gain makes it the largest share of the action, so a model blind to it is clearly worse
+    action, state = _assemble(REACH_GAIN * (target - ee), ee, _phase_dims(phase, rng.uniform(0, np.pi)))
     scene = _background(size)
     half = max(size // 16, 2)
     for xy, colour in zip(objs, ("red", "green", "blue")):
@@ -129,7 +132,7 @@ def episode_object(rng, length: int, size: int) -> dict:
     ee = np.cumsum(dxy, 0) / length
     action, state = _assemble(dxy, ee, _phase_dims(phase, 0.0))
     scene = _background(size)
-    _draw(scene, _to_px(pos, size), max(size // 10, 3), COLOURS[OBJECT_CLASSES[k]])
+    _draw(scene, _to_px(pos, size), max(size // 5, 3), COLOURS[OBJECT_CLASSES[k]])
     main = scene.astype(np.uint8)
     wrist = [_wrist_view(main, _to_px(np.clip(ee[t], -1, 1), size)) for t in range(length)]
     return {"main": [main] * length, "wrist": wrist, "state": state, "action": action,

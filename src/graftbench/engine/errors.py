@@ -5,10 +5,14 @@ from __future__ import annotations
 class GraftbenchError(Exception):
     """Base class: the CLI prints these as one line and exits non-zero, without a traceback."""
 
+    def __reduce__(self):  # survive the trip back from a worker process (local workers, SLURM)
+        return type(self), getattr(self, "_args", self.args)
+
 
 class ConfigError(GraftbenchError):
     def __init__(self, file: str, field: str, problem: str, fix: str = ""):
         self.file, self.field, self.problem, self.fix = str(file), field, problem, fix
+        self._args = (file, field, problem, fix)
         msg = f"{self.file}: {field}: {problem}" if field else f"{self.file}: {problem}"
         super().__init__(msg + (f" (fix: {fix})" if fix else ""))
 
@@ -16,6 +20,7 @@ class ConfigError(GraftbenchError):
 class StageFailed(GraftbenchError):
     def __init__(self, node: str, reason: str):
         self.node = node
+        self._args = (node, reason)
         super().__init__(f"stage {node} failed: {reason}")
 
 

@@ -11,30 +11,82 @@ from pathlib import Path
 from .errors import ConfigError, StageFailed
 
 
-def make_executor(name: str, ws):
+def make_executor(name: str, ws, workers: int | None = None):
     if name == "local":
-        return LocalExecutor(ws)
+        return LocalExecutor(ws, workers)
     if name == "slurm":
         return SlurmExecutor(ws)
     raise ConfigError("--executor", name, "unknown executor", "use 'local' or 'slurm'")
 
 
 class LocalExecutor:
-    """Sequential, in this process: the simplest thing that is also the easiest to debug."""
+    """On this machine: sequential in this process, or `workers` processes side by side.
 
-    def __init__(self, ws):
+    workers = `executor.local.workers` of the profile, else one per visible CUDA device (each
+    worker then sees only its own GPU), else 1. A CPU profile may ask for more than one worker
+    when each stage runs single-threaded (`train.threads: 1`): on 2 cores two cells then run at
+    once. Workers rebuild the workspace and re-check each node's key, exactly like SLURM jobs.
+    """
+
+    def __init__(self, ws, workers: int | None = None):
         self.ws = ws
+        settings = dict(ws.profile.data.get("executor", {}).get("local", {}) or {})
+        self.gpus = _visible_gpus()
+        self.workers = int(workers or settings.get("workers") or max(1, len(self.gpus)))
 
     def run_nodes(self, todo, done, force=False, out=None):
         out = out or sys.stderr
-        results = []
-        for node, comps, key in todo:
-            try:
-                results.append((self.ws.execute(node, comps, key, done, force=force, out=out), None))
-            except StageFailed as exc:
-                print(f"!! {exc}", file=out)
-                results.append((None, str(exc)))
+        if self.workers == 1 or len(todo) == 1:
+            return [self._one(node, comps, key, done, force, out) for node, comps, key in todo]
+        return self._parallel(todo, force, out)
+
+    def _one(self, node, comps, key, done, force, out):
+        try:
+            return self.ws.execute(node, comps, key, done, force=force, out=out), None
+        except StageFailed as exc:
+            print(f"!! {exc}", file=out)
+            return None, str(exc)
+
+    def _parallel(self, todo, force, out):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        ctx = mp.get_context("spawn")  # no forked torch state, same as a fresh SLURM job
+        slots = ctx.Queue()
+        for i in range(self.workers):
+            slots.put(self.gpus[i % len(self.gpus)] if self.gpus else None)
+        ws = self.ws
+        results: list = [None] * len(todo)
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,)) as pool:
+            futures = {pool.submit(run_node_job, str(ws.root), str(ws.profile_path), str(ws.store.root),
+                                   ws.exploratory, node.label, key, force): i
+                       for i, (node, comps, key) in enumerate(todo)}
+            for future, i in futures.items():
+                try:
+                    results[i] = (future.result(), None)
+                except Exception as exc:  # the worker's StageFailed (or a crash) names the node
+                    print(f"!! {todo[i][0].label}: {exc}", file=out)
+                    results[i] = (None, str(exc))
         return results
+
+
+def _visible_gpus() -> list[str]:
+    import os
+    env = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if env is not None:
+        return [d for d in env.split(",") if d.strip()]
+    try:
+        import torch
+        return [str(i) for i in range(torch.cuda.device_count())]
+    except Exception:
+        return []
+
+
+def _claim_device(slots) -> None:
+    """Worker initialiser: pin this process to one GPU (or none) before torch touches CUDA."""
+    import os
+    device = slots.get()
+    if device is not None:
+        os.environ["CUDA_VISIBLE_DEVICES"] = device
 
 
 def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, label: str, key: str,

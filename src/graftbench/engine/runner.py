@@ -195,7 +195,8 @@ class Workspace:
 
     # ---- running -----------------------------------------------------------------------------
     def run(self, stages: list[str] | None = None, force: bool = False, only: str | None = None,
-            dry_run: bool = False, executor: str = "local", out=None) -> "RunReport":
+            dry_run: bool = False, executor: str = "local", workers: int | None = None,
+            out=None) -> "RunReport":
         from .executors import make_executor
         out = out or sys.stderr
         self.store.clean_tmp()
@@ -207,7 +208,7 @@ class Workspace:
         forced = set(stages or names) if force else set()
         report = RunReport()
         done: dict[str, dict] = {}
-        runner = make_executor(executor, self)
+        runner = make_executor(executor, self, workers)
         for name in names:
             spec = self.pipeline.stages[name]
             if spec.planned:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import importlib.metadata
+import os
 import platform
 import socket
 import subprocess
@@ -23,6 +24,10 @@ def _git(root: Path, *args: str) -> str | None:
 def git_stamp(root: Path) -> dict:
     """{commit, describe, dirty}; `describe` is the nearest tag (``git describe --tags --always``)."""
     commit = _git(root, "rev-parse", "HEAD")
+    if commit is None and os.environ.get("GRAFTBENCH_COMMIT"):
+        # a copy without .git (the container image): the commit/tag it was built from, stamped at build time
+        return {"commit": os.environ["GRAFTBENCH_COMMIT"], "describe": os.environ.get("GRAFTBENCH_DESCRIBE"),
+                "dirty": None}
     status = _git(root, "status", "--porcelain", "--untracked-files=no")
     return {
         "commit": commit,

@@ -6,7 +6,8 @@ Every entry maps a study name to a timm id, how to build it, where to read its f
 
 Taps, chosen so that the projector (LayerNorm + Linear C -> backbone width) lands in the study's
 0.37M-1.58M range:
-  siglip_base   final normed tokens, no prefix token            C=768, 14x14
+  siglip_base   final normed tokens, no prefix token            C=768, 14x14 (dynamic_img_size:
+                any input side; at 224 the position table is used as trained)
   dinov2_small  final normed tokens minus the class token       C=384, 16x16 (dynamic_img_size
                 keeps the 518-px position table, so the loaded count is the paper's 22.06M)
   fastvit_sa12  last stage, before the 512->1024 `final_conv`   C=512, 7x7 (final_conv stays
@@ -53,7 +54,7 @@ def _pointwise(name: str, module: nn.Module) -> bool:
 
 
 ENCODERS: dict[str, EncoderSpec] = {s.name: s for s in [
-    EncoderSpec("siglip_base", "vit_base_patch16_siglip_224", "tokens", {}, _vit_attention,
+    EncoderSpec("siglip_base", "vit_base_patch16_siglip_224", "tokens", {"dynamic_img_size": True}, _vit_attention,
                 76.04, "zero-shot", "image-text contrastive (sigmoid)"),
     EncoderSpec("dinov2_small", "vit_small_patch14_dinov2", "tokens", {"dynamic_img_size": True}, _vit_attention,
                 81.10, "linear probe", "self-supervised (DINOv2)"),

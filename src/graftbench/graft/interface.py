@@ -30,6 +30,7 @@ import math
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from .encoders import Encoder
 
@@ -46,6 +47,7 @@ class InterfaceSpec:
     pool: str = "avg"
     normalisation: str = "unified"
     image_control: str = "none"
+    input_size: int | None = None  # side the encoder sees (bilinear resize first); None: as served
 
     def __post_init__(self):
         for value, allowed in ((self.pool, POOLS), (self.normalisation, NORMALISATIONS), (self.image_control, CONTROLS)):
@@ -193,7 +195,12 @@ class GraftedVision(nn.Module):
         return pixels * 2 - 1
 
     def encoder_input(self, image: torch.Tensor) -> torch.Tensor:
-        pixels = self.control(image.float())
+        image = image.float()
+        size = self.spec.input_size
+        if size and image.shape[-1] != size:
+            # resize before the control, so a shuffle permutes exactly the pixels the encoder sees
+            image = F.interpolate(image, size=(size, size), mode="bilinear", antialias=True, align_corners=False)
+        pixels = self.control(image)
         self.last_pixels = pixels.detach()
         return self.normalise(pixels)
 

@@ -51,7 +51,7 @@ def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dic
                      pretrained=bool(encoder_cfg.get("pretrained", False)),
                      weights_file=encoder_cfg.get("weights_file"), weights_sha256=encoder_cfg.get("weights_sha256"),
                      normalisation=train_cfg.get("normalisation", "unified"), lora_rank=train_cfg["lora_rank"],
-                     seed=int(cell["seed"]))
+                     seed=int(cell["seed"]), input_size=train_cfg.get("encoder_input"))
 
 
 def build_cell(cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, stats: dict,

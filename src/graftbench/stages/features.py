@@ -21,11 +21,12 @@ def run(ctx: StageContext) -> None:
     enc_cfg = ctx.p(f"encoders.{cell['encoder']}", dict)
     spec = GraftSpec(protocol="P1", encoder=cell["encoder"], pretrained=bool(enc_cfg.get("pretrained")),
                      weights_file=enc_cfg.get("weights_file"), weights_sha256=enc_cfg.get("weights_sha256"),
-                     normalisation=ctx.p("train.normalisation", str))
+                     normalisation=ctx.p("train.normalisation", str), input_size=ctx.p("train.encoder_input", int))
     data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
     encoder = frozen_encoder(spec)
     grids = sorted(ctx.p("features.grids", list))
-    visions = {g: GraftedVision(InterfaceSpec(encoder.channels, 1, g, normalisation=spec.normalisation), encoder)
+    visions = {g: GraftedVision(InterfaceSpec(encoder.channels, 1, g, normalisation=spec.normalisation,
+                                                input_size=spec.input_size), encoder)
                for g in grids}
     frames = np.unique(np.concatenate([data.train, data.val]))
     with torch.no_grad():

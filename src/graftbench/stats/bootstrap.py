@@ -54,3 +54,34 @@ def indices_jax(seed: int, resamples: int, episodes: int) -> np.ndarray:
 def intervals(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = np.percentile(values, [(1 - level) / 2 * 100, (1 + level) / 2 * 100], axis=-1)
     return lo, hi
+
+
+def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, level: float = 0.95,
+                          pairs: tuple = (("siglip_base", "dinov2_small"),)) -> dict:
+    """Per validation set (backbone, suite): 95% intervals of every P1 cell's seed-mean MSE and of
+    the differences `a - b` for `pairs`, all from one shared episode resample (jax, key `seed`)."""
+    out = {}
+    for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
+        group = [r for r in rows if (r["backbone"], r["suite"]) == (backbone, suite) and r["protocol"] == "P1"
+                 and r.get("per_episode")]
+        if not group:
+            continue
+        episodes, sse, n = episode_arrays(group)
+        idx = indices_jax(seed, resamples, len(episodes))
+        boot = resampled_mse_jax(sse, n, idx)                       # (runs, B)
+        by_encoder: dict[str, list[int]] = {}
+        for i, r in enumerate(group):
+            by_encoder.setdefault(r["encoder"], []).append(i)
+        cell = {e: boot[ix].mean(0) for e, ix in by_encoder.items()}  # seed-mean per resample
+        entry = {"episodes": len(episodes), "resamples": resamples, "key": seed, "cells": {}, "differences": {}}
+        for e, values in sorted(cell.items()):
+            lo, hi = intervals(values, level)
+            entry["cells"][e] = {"lo": float(lo), "hi": float(hi)}
+        for a, b in pairs:
+            if a in cell and b in cell:
+                diff = cell[a] - cell[b]
+                lo, hi = intervals(diff, level)
+                entry["differences"][f"{a}-{b}"] = {"lo": float(lo), "hi": float(hi),
+                                                    "share_a_lower": float((diff < 0).mean())}
+        out[f"{backbone}/{suite}"] = entry
+    return out

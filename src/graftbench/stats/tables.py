@@ -8,6 +8,11 @@
   top1_transfer       the non-reliable-transfer event: a different top-1, or a top-1 that is not the
                       same at every seed of the large backbone
   effect_sizes        Cohen's d and the paired t over shared seeds -- descriptive only
+  confounds           Spearman between each encoder's params / ImageNet top-1 / latency and its
+                      grafting rank (rank 1 = lowest mean MSE)
+  native_anchor       native policy vs best grafted encoder per (backbone, suite)
+  protocol_pairs      P2 (LoRA) and pooling-head cells next to their P1 / average-pool partners
+  seed_sufficiency    seeds per encoder for the top-1 gap to clear cross-seed noise
 """
 from __future__ import annotations
 
@@ -16,7 +21,7 @@ import math
 import statistics
 from collections import defaultdict
 
-from .released import kendall, spearman
+from .released import _ranks, kendall, spearman
 
 
 def _key(r):
@@ -105,3 +110,82 @@ def effect_sizes(summary: dict, a: tuple, b: tuple) -> dict:
     t = (statistics.fmean(diffs) / (statistics.stdev(diffs) / math.sqrt(len(diffs)))
          if len(diffs) > 1 and statistics.stdev(diffs) > 0 else None)
     return {"cohen_d": d, "paired_t": t, "paired_df": len(diffs) - 1, "label": "descriptive, not a significance test"}
+
+
+def p1_means(summary: dict, backbone: str, suite: str) -> dict[str, float]:
+    return {e: c["mean"] for (b, s, e, p), c in summary.items() if (b, s, p) == (backbone, suite, "P1")}
+
+
+def grafting_ranks(means: dict[str, float]) -> dict[str, float]:
+    """Rank 1 = lowest MSE (ties share the average rank)."""
+    names = sorted(means)
+    return dict(zip(names, _ranks([means[n] for n in names])))
+
+
+def confounds(summary: dict, meta: dict[str, dict]) -> dict:
+    """meta: {encoder: {params_m, imagenet_top1, latency_ms}} -> per (backbone, suite): rho per confound."""
+    out = {}
+    for backbone, suite in sorted({(b, s) for (b, s, e, p) in summary if p == "P1"}):
+        ranks = grafting_ranks({e: m for e, m in p1_means(summary, backbone, suite).items() if e in meta})
+        if len(ranks) < 3:
+            continue
+        enc = sorted(ranks)
+        out[f"{backbone}/{suite}"] = {
+            "encoders": enc, "rank": [ranks[e] for e in enc],
+            **{f: spearman([meta[e][f] for e in enc], [ranks[e] for e in enc])
+               for f in ("params_m", "imagenet_top1", "latency_ms") if all(meta[e].get(f) is not None for e in enc)}}
+    return out
+
+
+def native_anchor(summary: dict) -> dict:
+    out = {}
+    for (b, s, e, p), c in sorted(summary.items()):
+        if p != "native":
+            continue
+        grafted = p1_means(summary, b, s)
+        best = min(grafted, key=grafted.get) if grafted else None
+        out[f"{b}/{s}"] = {"native_mean": c["mean"], "native_std": c["std"], "native_n": c["n"], "best_encoder": best,
+                           "best_grafted_mean": grafted.get(best),
+                           "grafted_minus_native": grafted[best] - c["mean"] if best else None}
+    return out
+
+
+def protocol_pairs(rows: list[dict], protocol: str, partner: str, seed: int = 42) -> dict:
+    """Seed-`seed` cells of `protocol` next to the same cell under `partner` (e.g. P2 vs P1)."""
+    index = {(r["backbone"], r["suite"], r["encoder"], r["protocol"], r["seed"]): r for r in rows}
+    out = {}
+    for (b, s, e, p, sd), r in sorted(index.items()):
+        if p != protocol or sd != seed:
+            continue
+        other = index.get((b, s, e, partner, seed))
+        out[f"{b}/{s}/{e}"] = {protocol: r["val_mse"], partner: other["val_mse"] if other else None,
+                               f"{protocol}_trainable": r.get("trainable_params"),
+                               f"{partner}_trainable": other.get("trainable_params") if other else None}
+    return out
+
+
+def seed_sufficiency(summary: dict, z: float = 2.0) -> dict:
+    """Seeds per encoder for the top-1 vs runner-up gap to exceed z standard errors.
+
+    With n seeds each, the difference of the two means has standard error s*sqrt(2/n), s the
+    pooled cross-seed std; the gap delta clears z of them once n >= 2 (z s / delta)^2. A rule of
+    thumb for planning seeds on near-tie suites, not a power analysis.
+    """
+    out = {}
+    for backbone, suite in sorted({(b, s) for (b, s, e, p) in summary if p == "P1"}):
+        means = p1_means(summary, backbone, suite)
+        if len(means) < 2:
+            continue
+        first, second = sorted(means, key=means.get)[:2]
+        ca, cb = summary[(backbone, suite, first, "P1")], summary[(backbone, suite, second, "P1")]
+        if ca["std"] is None or cb["std"] is None:
+            out[f"{backbone}/{suite}"] = {"top1": first, "runner_up": second, "gap": means[second] - means[first],
+                                          "seeds_needed": None, "why": "one seed only: no cross-seed noise estimate"}
+            continue
+        pooled = math.sqrt((ca["std"] ** 2 + cb["std"] ** 2) / 2)
+        gap = means[second] - means[first]
+        needed = math.ceil(2 * (z * pooled / gap) ** 2) if gap > 0 else None
+        out[f"{backbone}/{suite}"] = {"top1": first, "runner_up": second, "gap": gap, "pooled_std": pooled,
+                                      "seeds_now": min(ca["n"], cb["n"]), "z": z,
+                                      "seeds_needed": max(2, needed) if needed else None}
+    return out

@@ -1,0 +1,58 @@
+"""latency: each candidate encoder's batch-1 forward time, for the confound analysis.
+
+Median of `latency.iterations` forwards of one 224x224 image (after `latency.warmup` untimed
+ones), bf16 autocast on CUDA and fp32 on CPU, labelled with the device it ran on. Latency does
+not depend on the weights, so the encoders are built with random weights (no download).
+Parameter counts are the loaded encoders' (classifier removed), as in the confound table.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+
+import torch
+
+from ..engine.context import StageContext
+from ..graft.encoders import build_encoder, parameter_count
+
+
+def device_label(device: str, threads: int) -> str:
+    if device == "cuda":
+        return f"{torch.cuda.get_device_name(0)} (CUDA, bf16 autocast)"
+    return f"{platform.processor() or platform.machine()} CPU, {threads} thread(s), fp32"
+
+
+def measure(encoder, device: str, size: int, iterations: int, warmup: int) -> float:
+    """Median forward time in milliseconds of one (1, 3, size, size) image."""
+    x = torch.rand(1, 3, size, size, device=device) * 2 - 1
+    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else torch.autocast("cpu", enabled=False)
+    times = []
+    with torch.no_grad(), autocast:
+        for i in range(warmup + iterations):
+            if device == "cuda":
+                torch.cuda.synchronize()
+            start = time.perf_counter()
+            encoder(x)
+            if device == "cuda":
+                torch.cuda.synchronize()
+            if i >= warmup:
+                times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def run(ctx: StageContext) -> None:
+    cfg = ctx.p("latency", dict)
+    threads = int(cfg.get("threads", 1))
+    torch.set_num_threads(threads)
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    names = [e for e in ctx.freeze["encoders"]]
+    result = {"device": device_label(device, threads), "size": cfg["size"], "iterations": cfg["iterations"],
+              "warmup": cfg["warmup"], "encoders": {}}
+    for name in ctx.progress(names, "encoders"):
+        encoder = build_encoder(name, pretrained=False).to(device)
+        result["encoders"][name] = {"latency_ms": measure(encoder, device, cfg["size"], cfg["iterations"], cfg["warmup"]),
+                                    "params_m": parameter_count(encoder) / 1e6}
+        ctx.log(f"{name}: {result['encoders'][name]['latency_ms']:.2f} ms on {result['device']}")
+    (ctx.out / "latency.json").write_text(json.dumps(result, indent=1))

@@ -1,0 +1,158 @@
+"""stats: every table, statistic and figure of the report, from the results rows only.
+
+Inputs: the evaluate rows (the lines of results/<profile>/runs.jsonl), the controls gaps, the
+encoder latencies, and each run's training-loss channel from its MCAP log. Nothing is
+recomputed from a model. Writes stats.json (all numbers), generated/*.tex (tables, for the
+report) and generated/fig_*.{png,pdf} (figures, each naming the results it came from).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from collections import defaultdict
+
+import numpy as np
+
+from ..engine.context import StageContext
+from ..graft.encoders import ENCODERS
+from ..recipe import mcap_log
+from ..stats import bootstrap, figures, latex, released, tables
+from ..stats.compare import compare, data_checks, released_values, stamp_checks
+
+RANDOM_WEIGHTS_NOTE = ("Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
+                       "trained briefly on the synthetic suites) and the suites are synthetic. Every number here "
+                       "exercises the pipeline; the rankings carry no meaning about the encoders.")
+
+
+def random_weights(encoders: dict, backbones: dict) -> bool:
+    """True unless every candidate encoder is pretrained and every backbone is a released one."""
+    from ..backbones.smolvla import VARIANTS
+    local = set(VARIANTS) | {"tiny"}
+    return (any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != "native")
+            or any(cfg.get("variant") in local for cfg in backbones.values()))
+
+
+def _rows(ctx: StageContext) -> list[tuple[dict, object]]:
+    """(row, evaluate folder) per fresh evaluate cell, in matrix order."""
+    return [(json.loads((folder / "run.json").read_text()), folder) for folder in ctx.inputs["evaluate"].values()]
+
+
+def _loss_curves(pairs) -> dict:
+    """Mean training loss per step over seeds, per (backbone/suite) and encoder, P1 cells."""
+    acc = defaultdict(list)
+    for row, folder in pairs:
+        if row["protocol"] == "P1":
+            losses = [m["loss"] for m in mcap_log.read(folder / "run.mcap", "/train/loss")]
+            acc[(f"{row['backbone']}/{row['suite']}", row["encoder"])].append(losses)
+    curves = defaultdict(dict)
+    for (cell, encoder), runs in acc.items():
+        length = min(len(r) for r in runs)
+        curves[cell][encoder] = np.mean([r[:length] for r in runs], axis=0).tolist()
+    return dict(curves)
+
+
+def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, freeze_digest: str, profile: str,
+            random: bool = True) -> dict:
+    summary = tables.cell_summary(rows)
+    meta = {e: {"params_m": v["params_m"], "latency_ms": v["latency_ms"],
+                "imagenet_top1": ENCODERS[e].imagenet_top1} for e, v in latency["encoders"].items()}
+    suites = sorted({r["suite"] for r in rows})
+    ranks = {s: tables.rank_correlation(summary, s) for s in suites}
+    checked = released.verify()
+    return {
+        "profile": profile,
+        "note": RANDOM_WEIGHTS_NOTE.format(profile=profile) if random else "",
+        "cells": [{"backbone": b, "suite": s, "encoder": e, "protocol": p, **c}
+                  for (b, s, e, p), c in sorted(summary.items())],
+        "directional": {f"{b}/{s}": v for (b, s), v in tables.directional(rows).items()},
+        "rank_correlation": ranks,
+        "top1_transfer": {s: tables.top1_transfer(rows, summary, s) for s in suites},
+        "effect_sizes": {f"{b}/{s}": tables.effect_sizes(summary, (b, s, "siglip_base", "P1"), (b, s, "dinov2_small", "P1"))
+                         for b, s in sorted({(r["backbone"], r["suite"]) for r in rows})
+                         if (b, s, "siglip_base", "P1") in summary and (b, s, "dinov2_small", "P1") in summary
+                         and summary[(b, s, "siglip_base", "P1")]["n"] > 1},
+        "confounds": tables.confounds(summary, meta),
+        "latency": latency,
+        "native_anchor": tables.native_anchor(summary),
+        "sanity": gaps,
+        "p2": tables.protocol_pairs(rows, "P2", "P1"),
+        "pooling": {head: tables.protocol_pairs(rows, head, "avgpool_ablation") for head in ("attnpool", "perceiver")},
+        "bootstrap": bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"]),
+        "seed_sufficiency": tables.seed_sufficiency(summary),
+        "released_claims": {"pass": sum(r.status == "pass" for r in checked),
+                            "fail": sum(r.status != "pass" for r in checked),
+                            "failed": [r.id for r in checked if r.status != "pass"]},
+        "released_comparison": _comparison(rows, profile),
+        "stamps": stamp_checks(rows, freeze_digest),
+    }
+
+
+def _comparison(rows: list[dict], profile: str) -> dict:
+    cmp = compare(rows, released_values(), profile)
+    cells = [r for r in cmp if r["id"].startswith("result:")]
+    top = [r for r in cmp if r["id"].startswith("top1:")]
+    return {"compared": sum(r["recomputed"] != "not run" for r in cells), "within": sum(r["status"] == "pass" for r in cells),
+            "top1_compared": len(top), "top1_reproduced": sum(r["status"] == "pass" for r in top), "rows": cmp}
+
+
+def write_tables(stats: dict, out) -> list[str]:
+    imagenet = {e: s.imagenet_top1 for e, s in ENCODERS.items()}
+    parts = {
+        "tab_main.tex": latex.main_table(stats["cells"]),
+        "tab_directional.tex": latex.directional_table(stats["directional"], stats["effect_sizes"]),
+        "tab_rank.tex": latex.rank_table(stats["rank_correlation"], stats["top1_transfer"]),
+        "tab_latency.tex": latex.latency_table(stats["latency"], imagenet),
+        "tab_confound.tex": latex.confound_table(stats["confounds"], stats["latency"]["device"]),
+        "tab_native.tex": latex.native_table(stats["native_anchor"]),
+        "tab_sanity.tex": latex.sanity_table(stats["sanity"]),
+        "tab_p2.tex": latex.pairs_table(stats["p2"], "P2", "P1", "Rank-8 LoRA inside the encoder (P2) against the "
+                                        "frozen encoder (P1), seed 42.", "tab:gen_p2"),
+        "tab_pool_attn.tex": latex.pairs_table(stats["pooling"]["attnpool"], "attnpool", "avgpool_ablation",
+                                               "Attention pooling against average pooling, seed 42.", "tab:gen_attnpool"),
+        "tab_pool_perceiver.tex": latex.pairs_table(stats["pooling"]["perceiver"], "perceiver", "avgpool_ablation",
+                                                    "Perceiver resampler against average pooling, seed 42.",
+                                                    "tab:gen_perceiver"),
+        "tab_bootstrap.tex": latex.bootstrap_table(stats["bootstrap"]),
+        "tab_seeds.tex": latex.seeds_table(stats["seed_sufficiency"]),
+        "tab_verification.tex": latex.verification_table(stats["released_claims"], stats["released_comparison"],
+                                                         {**stats["stamps"], "data_ok": stats.get("data_ok", True)}),
+    }
+    for name, text in parts.items():
+        (out / name).write_text(text)
+    note = stats["note"].replace("_", r"\_")
+    (out / "profile_note.tex").write_text(
+        (r"\noindent\fbox{\parbox{\linewidth}{\textbf{Read this first.} " + note + "}}\n") if note else "")
+    macros = {"ReportProfile": stats["profile"], "ResultRows": str(stats["source"]["rows"]),
+              "ResultsDigest": stats["source"]["sha256"][:12], "ClaimsPass": str(stats["released_claims"]["pass"]),
+              "ClaimsFail": str(stats["released_claims"]["fail"]), "LatencyDevice": latex._esc(stats["latency"]["device"])}
+    (out / "numbers.tex").write_text("".join(f"\\newcommand{{\\{k}}}{{{v}}}\n" for k, v in macros.items()))
+    return sorted(parts) + ["numbers.tex", "profile_note.tex"]
+
+
+def run(ctx: StageContext) -> None:
+    pairs = _rows(ctx)
+    rows = [r for r, _ in pairs]
+    if not rows:
+        raise ValueError("no evaluate rows: run `graftbench run evaluate` first")
+    gaps = json.loads((ctx.inputs["controls"] / "controls.json").read_text())["gaps"]
+    latency = json.loads((ctx.inputs["latency"] / "latency.json").read_text())
+    stats = compute(rows, gaps, latency, ctx.p("stats.bootstrap", dict), ctx.stamp["freeze_digest"], ctx.profile,
+                    random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)))
+    # the same bytes as results/<profile>/runs.jsonl: each cell's run.json line, in matrix order
+    log_text = "".join((folder / "run.json").read_text() for _, folder in pairs)
+    digest = hashlib.sha256(log_text.encode()).hexdigest()
+    fetched = ctx.inputs["fetch"] / "datasets.json"
+    stats["data"] = data_checks(fetched, ctx.root)
+    stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])
+    stats["source"] = {"results": f"results/{ctx.profile}/runs.jsonl", "rows": len(rows), "sha256": digest}
+    gen = ctx.out / "generated"
+    gen.mkdir()
+    source = f"results/{ctx.profile}/runs.jsonl ({len(rows)} rows, sha256 {digest[:12]})"
+    made = write_tables(stats, gen)  # after stats["source"]: numbers.tex names the results log
+    made += figures.ranking_bars(stats["cells"], gen, source)
+    made += figures.native_vs_best(stats["native_anchor"], gen, source)
+    made += figures.latency_scatter(stats["cells"], latency, gen, source)
+    made += figures.loss_curves(_loss_curves(pairs), gen, source)
+    stats["generated"] = made
+    (ctx.out / "stats.json").write_text(json.dumps(stats, indent=1, sort_keys=True, default=str))
+    ctx.log(f"{len(rows)} rows -> {len(made)} tables/figures" + (f"  [{stats['note'][:60]}...]" if stats["note"] else ""))

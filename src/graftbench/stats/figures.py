@@ -1,0 +1,101 @@
+"""The report's figures (matplotlib, Agg): each saved as PNG and PDF, each naming its source.
+
+Every figure carries a footer and file metadata with the results it was drawn from (the results
+log's path, sha256 and row count), so a figure found on its own still says where it came from.
+Axes start at zero for MSE bars; error bars are the sample std over seeds.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .latex import ENCODER_NAMES  # noqa: E402
+
+ENCODER_COLOURS = {"siglip_base": "#1f77b4", "dinov2_small": "#ff7f0e", "fastvit_sa12": "#2ca02c",
+                   "repvit_m1": "#d62728", "native": "#7f7f7f"}
+
+
+def save(fig, out: Path, name: str, source: str) -> list[str]:
+    fig.text(0.01, 0.005, f"source: {source}", fontsize=6, color="#555555", ha="left", va="bottom")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    written = []
+    for ext, meta in (("png", {"Source": source}), ("pdf", {"Subject": source})):
+        path = out / f"{name}.{ext}"
+        fig.savefig(path, dpi=150, metadata=meta)
+        written.append(path.name)
+    plt.close(fig)
+    return written
+
+
+def ranking_bars(cells: list[dict], out: Path, source: str) -> list[str]:
+    """Grouped bars: mean P1 MSE per encoder within each (backbone, suite)."""
+    p1 = [c for c in cells if c["protocol"] == "P1"]
+    groups = sorted({(c["backbone"], c["suite"]) for c in p1})
+    encoders = sorted({c["encoder"] for c in p1})
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    width = 0.8 / max(1, len(encoders))
+    for j, e in enumerate(encoders):
+        xs, ys, err = [], [], []
+        for i, g in enumerate(groups):
+            c = next((c for c in p1 if (c["backbone"], c["suite"], c["encoder"]) == (*g, e)), None)
+            if c:
+                xs.append(i + (j - (len(encoders) - 1) / 2) * width)
+                ys.append(c["mean"])
+                err.append(c["std"] or 0)
+        ax.bar(xs, ys, width, yerr=err, capsize=2, label=ENCODER_NAMES.get(e, e), color=ENCODER_COLOURS.get(e))
+    ax.set_xticks(range(len(groups)), [f"{b}\n{s}" for b, s in groups])
+    ax.set_ylabel("validation action MSE")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7, ncol=2)
+    return save(fig, out, "fig_ranking", source)
+
+
+def native_vs_best(anchor: dict, out: Path, source: str) -> list[str]:
+    keys = list(anchor)
+    fig, ax = plt.subplots(figsize=(5, 3))
+    xs = range(len(keys))
+    ax.bar([x - 0.2 for x in xs], [anchor[k]["native_mean"] for k in keys], 0.4, label="native",
+           color=ENCODER_COLOURS["native"])
+    ax.bar([x + 0.2 for x in xs], [anchor[k]["best_grafted_mean"] or 0 for k in keys], 0.4, label="best grafted",
+           color=ENCODER_COLOURS["siglip_base"])
+    ax.set_xticks(list(xs), [k.replace("/", "\n") for k in keys])
+    ax.set_ylabel("validation action MSE")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7)
+    return save(fig, out, "fig_native_vs_best", source)
+
+
+def latency_scatter(cells: list[dict], latency: dict, out: Path, source: str) -> list[str]:
+    p1 = [c for c in cells if c["protocol"] == "P1" and c["encoder"] in latency["encoders"]]
+    backbones = sorted({c["backbone"] for c in p1})
+    fig, axes = plt.subplots(1, max(1, len(backbones)), figsize=(3.5 * max(1, len(backbones)), 3), squeeze=False)
+    for ax, b in zip(axes[0], backbones):
+        for c in (c for c in p1 if c["backbone"] == b):
+            ax.scatter(latency["encoders"][c["encoder"]]["latency_ms"], c["mean"], color=ENCODER_COLOURS.get(c["encoder"]),
+                       marker="o" if c["suite"] == "spatial" else "s",
+                       label=f"{ENCODER_NAMES.get(c['encoder'], c['encoder'])} ({c['suite']})")
+        ax.set_title(b, fontsize=9)
+        ax.set_xlabel(f"latency (ms, {latency['device']})", fontsize=7)
+        ax.set_ylabel("validation action MSE")
+        ax.legend(fontsize=5)
+    return save(fig, out, "fig_latency_quality", source)
+
+
+def loss_curves(curves: dict[str, dict[str, list[float]]], out: Path, source: str) -> list[str]:
+    """curves: {"backbone/suite": {encoder: mean loss per step over seeds}}."""
+    keys = sorted(curves)
+    fig, axes = plt.subplots(1, max(1, len(keys)), figsize=(3 * max(1, len(keys)), 2.8), squeeze=False)
+    for ax, k in zip(axes[0], keys):
+        for e, losses in sorted(curves[k].items()):
+            ax.plot(range(1, len(losses) + 1), losses, label=ENCODER_NAMES.get(e, e), color=ENCODER_COLOURS.get(e),
+                    linewidth=1)
+        ax.set_title(k, fontsize=8)
+        ax.set_xlabel("optimizer step", fontsize=7)
+        ax.set_ylabel("training loss", fontsize=7)
+        ax.set_yscale("log")
+        ax.legend(fontsize=5)
+    return save(fig, out, "fig_loss_curves", source)

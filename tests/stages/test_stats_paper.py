@@ -1,0 +1,86 @@
+"""stats and paper stages end to end, on a reduced smoke matrix (cheap RepViT cells only).
+
+The profile below is the smoke profile with a smaller `matrix:` (a subset of the freeze list, so
+nothing is exploratory) and 5 latency iterations; it shares the session's smoke store, so the
+fetched data, frames, features and tiny bases are reused.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pytest
+import yaml
+
+from ..conftest import ROOT
+
+MINI_MATRIX = {
+    "bases": [{"backbone": "smolvla", "suite": "spatial"}, {"backbone": "pi05", "suite": "object"}],
+    "features": [{"encoder": "repvit_m1", "suite": ["spatial", "object"]}],
+    "runs": [{"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "protocol": "P1", "seed": [42, 43]},
+             {"backbone": "pi05", "suite": "object", "encoder": "repvit_m1", "protocol": "P1", "seed": 42}],
+}
+
+
+@pytest.fixture(scope="module")
+def reported(evaluated, tmp_path_factory):
+    from graftbench.engine.runner import Workspace
+    profile = yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())
+    profile.update(name="mini", matrix=MINI_MATRIX)
+    profile["latency"]["iterations"] = 5
+    path = tmp_path_factory.mktemp("profiles") / "mini.yaml"
+    path.write_text(yaml.safe_dump(profile))
+    ws = Workspace(ROOT, str(path), store_root=evaluated.store.root)
+    report = ws.run(["paper"])
+    assert not report.failed, report.failed
+    return ws
+
+
+def _out(ws, stage):
+    return ws.store.out_dir(ws.store.read_ref(ws.profile.name, stage, "_")["key"])
+
+
+def test_stats_come_from_the_results_log(reported):
+    rows = [json.loads(line) for line in (reported.results_dir / "runs.jsonl").read_text().splitlines()]
+    stats = json.loads((reported.results_dir / "stats.json").read_text())
+    assert stats["source"]["rows"] == len(rows) == 3
+    cell = next(c for c in stats["cells"] if c["backbone"] == "smolvla")
+    values = sorted(r["val_mse"] for r in rows if r["backbone"] == "smolvla")
+    assert cell["values"] == values or sorted(cell["values"]) == values
+    assert cell["mean"] == pytest.approx(sum(values) / 2) and cell["n"] == 2
+    assert "carry no meaning" in stats["note"]
+    assert stats["released_claims"]["fail"] == len(stats["released_claims"]["failed"]) > 0
+    assert stats["data_ok"] and stats["stamps"]["freeze_ok"] == 3
+
+
+def test_figures_name_their_results(reported):
+    gen = _out(reported, "stats") / "generated"
+    for name in ("fig_ranking", "fig_native_vs_best", "fig_latency_quality", "fig_loss_curves"):
+        assert (gen / f"{name}.png").stat().st_size > 1000 and (gen / f"{name}.pdf").is_file()
+    from PIL import Image
+    assert "runs.jsonl" in Image.open(gen / "fig_ranking.png").info["Source"]
+
+
+def test_report_pdf_renders_and_says_what_smoke_is(reported, tmp_path):
+    pdf = reported.results_dir / "report.pdf"
+    assert pdf.is_file()
+    for tool in ("pdftoppm", "pdftotext"):
+        if shutil.which(tool) is None:
+            pytest.fail(f"{tool} missing: scripts/setup.sh installs poppler-utils")
+    subprocess.run(["pdftoppm", "-png", "-r", "60", "-f", "1", "-l", "1", str(pdf), str(tmp_path / "page")], check=True)
+    page = next(tmp_path.glob("page*.png"))
+    from PIL import Image
+    assert Image.open(page).size[0] > 300
+    text = subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True, check=True).stdout
+    assert "random weights" in text and "synthetic" in text
+    assert "Verification" in text
+
+
+def test_verify_profile_compares_with_the_released_numbers(reported):
+    from graftbench.cli import _results_rows
+    rows = {r["id"]: r for r in _results_rows(reported)}
+    assert rows["result:smolvla.spatial.siglip_base"]["recomputed"] == "not run"
+    assert rows["top1:smolvla.spatial"]["recomputed"] == "repvit_m1"      # the only encoder run
+    assert rows["top1:smolvla.spatial"]["status"] == "fail"
+    assert rows["data:spatial"]["status"] == "pass" and rows["stamps:freeze_digest"]["status"] == "pass"
