@@ -82,3 +82,21 @@ def test_tokens_to_grid():
     assert tokens_to_grid(torch.zeros(1, 1024, 768)).shape == (1, 768, 32, 32)
     with pytest.raises(ValueError):
         tokens_to_grid(torch.zeros(1, 10, 4))
+
+
+def test_input_size_resizes_before_the_control_so_the_shuffle_permutes_what_the_encoder_sees():
+    enc = build_encoder("repvit_m1")
+    img = torch.rand(2, 3, 224, 224) * 2 - 1
+    plain = GraftedVision(InterfaceSpec(enc.channels, 32, 8, input_size=112), enc)
+    plain(img)
+    resized = plain.last_pixels
+    assert resized.shape == (2, 3, 112, 112)
+    expected = torch.nn.functional.interpolate((img + 1) / 2, size=(112, 112), mode="bilinear", antialias=True)
+    assert torch.allclose(resized, expected, atol=1e-6)
+    shuffled = GraftedVision(InterfaceSpec(enc.channels, 32, 8, image_control="shuffle", input_size=112), enc).eval()
+    shuffled(img)
+    assert shuffled.last_pixels.shape == (2, 3, 112, 112)
+    # a permutation of the resized image's pixels, not a resize of a shuffled 224 image
+    for b in range(2):
+        assert torch.allclose(shuffled.last_pixels[b, 0].flatten().sort().values, resized[b, 0].flatten().sort().values)
+    assert not torch.allclose(shuffled.last_pixels, resized)
