@@ -76,7 +76,7 @@ stages:
   latency:
     description: batch-1 224x224 forward latency of each candidate encoder (median of 100), labelled with the device
     entry: graftbench.stages.latency:run
-    params: [latency]
+    params: [latency, encoders]
     outputs: [latency.json]
     publish: [latency.json]
 

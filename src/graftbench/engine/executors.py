@@ -31,11 +31,15 @@ class LocalExecutor:
     def __init__(self, ws, workers: int | None = None):
         self.ws = ws
         settings = dict(ws.profile.data.get("executor", {}).get("local", {}) or {})
-        self.gpus = _visible_gpus()
-        self.workers = int(workers or settings.get("workers") or max(1, len(self.gpus)))
+        self.requested = workers or settings.get("workers")
+        self.gpus: list[str] | None = None  # found on first use: a no-op run never imports torch
+        self.workers = 1
 
     def run_nodes(self, todo, done, force=False, out=None):
         out = out or sys.stderr
+        if self.gpus is None:
+            self.gpus = _visible_gpus()
+            self.workers = int(self.requested or max(1, len(self.gpus)))
         if self.workers == 1 or len(todo) == 1:
             return [self._one(node, comps, key, done, force, out) for node, comps, key in todo]
         return self._parallel(todo, force, out)

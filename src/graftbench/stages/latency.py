@@ -47,7 +47,7 @@ def run(ctx: StageContext) -> None:
     threads = int(cfg.get("threads", 1))
     torch.set_num_threads(threads)
     device = "cuda" if torch.cuda.is_available() else "cpu"
-    names = [e for e in ctx.freeze["encoders"]]
+    names = [e for e in ctx.p("encoders", dict) if e != "native"]  # every candidate the profile configures
     result = {"device": device_label(device, threads), "size": cfg["size"], "iterations": cfg["iterations"],
               "warmup": cfg["warmup"], "encoders": {}}
     for name in ctx.progress(names, "encoders"):
