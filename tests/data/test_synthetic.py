@@ -64,10 +64,11 @@ def test_spatial_target_is_in_the_image_and_nowhere_else(smoke):
     assert np.mean(shuffled_errors) > 10 * pixel, "a pixel shuffle destroys it"
     assert len(colour_counts) == 1, "colour statistics are the same in every episode: they carry no target"
     assert set(cache.tasks.values()) == {synthetic.TASKS["synthetic_spatial"]}, "the task text carries no target"
-    # the state holds the effector, not the target: action dims 0-1 = target - effector
+    # the state holds the effector, not the target: action dims 0-1 = REACH_GAIN x (target - effector)
     for ep in truth:
         t0 = frames[ep["episode_index"]]
-        np.testing.assert_allclose(cache.action[t0, :2] + cache.state[t0, :2], ep["target_xy"], atol=1e-5)
+        np.testing.assert_allclose(cache.action[t0, :2] / synthetic.REACH_GAIN + cache.state[t0, :2], ep["target_xy"],
+                                   atol=1e-5)
 
 
 def test_object_class_survives_a_shuffle_and_decides_the_action(smoke):
