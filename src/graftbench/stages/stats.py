@@ -32,9 +32,21 @@ def random_weights(encoders: dict, backbones: dict) -> bool:
             or any(cfg.get("variant") in local for cfg in backbones.values()))
 
 
-def _rows(ctx: StageContext) -> list[tuple[dict, object]]:
-    """(row, evaluate folder) per fresh evaluate cell, in matrix order."""
-    return [(json.loads((folder / "run.json").read_text()), folder) for folder in ctx.inputs["evaluate"].values()]
+def _rows(ctx: StageContext) -> tuple[list[tuple[dict, object]], str]:
+    """(row, evaluate folder) per fresh evaluate cell in matrix order, and the log's text: the same
+    bytes as results/<profile>/runs.jsonl (each cell's run.json line, in that order)."""
+    texts = {folder: (folder / "run.json").read_text() for folder in ctx.inputs["evaluate"].values()}
+    return [(json.loads(text), folder) for folder, text in texts.items()], "".join(texts.values())
+
+
+def _effect_sizes(summary: dict, rows: list[dict]) -> dict:
+    """SigLIP vs DINOv2 per (backbone, suite) where both cells have more than one seed."""
+    out = {}
+    for b, s in sorted({(r["backbone"], r["suite"]) for r in rows}):
+        a, d = (b, s, "siglip_base", "P1"), (b, s, "dinov2_small", "P1")
+        if a in summary and d in summary and summary[a]["n"] > 1:
+            out[f"{b}/{s}"] = tables.effect_sizes(summary, a, d)
+    return out
 
 
 def _loss_curves(pairs) -> dict:
@@ -67,10 +79,7 @@ def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, freeze_
         "directional": {f"{b}/{s}": v for (b, s), v in tables.directional(rows).items()},
         "rank_correlation": ranks,
         "top1_transfer": {s: tables.top1_transfer(rows, summary, s) for s in suites},
-        "effect_sizes": {f"{b}/{s}": tables.effect_sizes(summary, (b, s, "siglip_base", "P1"), (b, s, "dinov2_small", "P1"))
-                         for b, s in sorted({(r["backbone"], r["suite"]) for r in rows})
-                         if (b, s, "siglip_base", "P1") in summary and (b, s, "dinov2_small", "P1") in summary
-                         and summary[(b, s, "siglip_base", "P1")]["n"] > 1},
+        "effect_sizes": _effect_sizes(summary, rows),
         "confounds": tables.confounds(summary, meta),
         "latency": latency,
         "native_anchor": tables.native_anchor(summary),
@@ -130,7 +139,7 @@ def write_tables(stats: dict, out) -> list[str]:
 
 
 def run(ctx: StageContext) -> None:
-    pairs = _rows(ctx)
+    pairs, log_text = _rows(ctx)
     rows = [r for r, _ in pairs]
     if not rows:
         raise ValueError("no evaluate rows: run `graftbench run evaluate` first")
@@ -138,8 +147,6 @@ def run(ctx: StageContext) -> None:
     latency = json.loads((ctx.inputs["latency"] / "latency.json").read_text())
     stats = compute(rows, gaps, latency, ctx.p("stats.bootstrap", dict), ctx.stamp["freeze_digest"], ctx.profile,
                     random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)))
-    # the same bytes as results/<profile>/runs.jsonl: each cell's run.json line, in matrix order
-    log_text = "".join((folder / "run.json").read_text() for _, folder in pairs)
     digest = hashlib.sha256(log_text.encode()).hexdigest()
     fetched = ctx.inputs["fetch"] / "datasets.json"
     stats["data"] = data_checks(fetched, ctx.root)
