@@ -34,7 +34,7 @@ stages:
     outputs: [frames.json]
 
   features:
-    description: frozen-encoder tokens of every window-start frame, pooled to each backbone's grid (shared cache)
+    description: the frozen encoder's output grid for every window-start frame (shared by every backbone, seed and head)
     entry: graftbench.stages.features:run
     needs: [split, frames]
     params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]

@@ -4,7 +4,7 @@ For each setting, one optimizer step of the SigLIP-base P1 cell (micro-batch of 
 setting, both cameras, 1 CPU thread), timed side by side in this run (median of REPEATS after a
 warm-up):
   naive   the frozen encoder runs on every image of every step
-  cached  pooled encoder tokens come from the cache (recipe.token_cache); the projector still trains
+  cached  the encoder grids come from the cache (recipe.token_cache); pool, LayerNorm and projector run
   floor   the backbone's forward + backward with the image tokens given (no encoder, no projector)
 Settings: the tiny smoke backbones, and SmolVLA at the paper model's real size (random weights).
 Targets: cached <= 1.10 x floor, naive >= 2 x cached on the SigLIP cell.
@@ -26,7 +26,7 @@ from graftbench.backbones.features import Features
 CAMERAS = ("observation.images.image", "observation.images.wrist_image")
 SETTINGS = {  # name: (backbone, variant, grid, micro-batch)
     "smolvla-tiny": ("smolvla", "tiny", 8, 8),
-    "pi05-tiny": ("pi05", "tiny", 16, 2),
+    "pi05-tiny": ("pi05", "tiny", 8, 2),
     "smolvla-real500m": ("smolvla", "real500m", 8, 2),
 }
 _S = {"mean": [0.0] * 8, "std": [1.0] * 8, "q01": [-1.0] * 8, "q99": [1.0] * 8}
@@ -60,8 +60,8 @@ def measure(name: str, repeats: int) -> dict:
     prepare = policy.prepare_images if hasattr(policy, "prepare_images") else policy._preprocess_images
     with torch.no_grad():
         images, _ = prepare(copy.deepcopy(b))
-        pooled = [vision.pooled_features(img) for img in images]
-        width_tokens = [vision.head.projector(p) for p in pooled]
+        grids = [vision.grid_features(img) for img in images]  # what the feature cache stores
+        width_tokens = [vision.head_forward(g) for g in grids]
     opt = torch.optim.AdamW([p for p in policy.parameters() if p.requires_grad], lr=1e-4)
     policy.train()
 
@@ -75,7 +75,7 @@ def measure(name: str, repeats: int) -> dict:
 
     import contextlib
     naive = timed(lambda: step(contextlib.nullcontext), repeats)
-    cached = timed(lambda: step(lambda: vision.precomputed(pooled)), repeats)
+    cached = timed(lambda: step(lambda: vision.precomputed(grids)), repeats)
 
     original = vision.forward
 

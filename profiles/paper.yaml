@@ -63,7 +63,6 @@ encoders:
   repvit_m1: {pretrained: true, weights_file: null, weights_sha256: null}
 
 features:
-  grids: [8, 16]   # the pool grids of the backbones above (train checks that its grid is cached)
   batch_size: 16
   threads: 8
 

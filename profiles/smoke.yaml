@@ -61,7 +61,7 @@ backbones:
   pi05:
     variant: tiny
     batch: {micro: 2, accumulation: 4}
-    pool_grid: 16
+    pool_grid: 8             # deviation (below): 2 x 64 image tokens, as the tiny tower makes natively
     pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
 
 encoders:
@@ -72,7 +72,6 @@ encoders:
   repvit_m1: {pretrained: false, weights_file: null, weights_sha256: null}
 
 features:
-  grids: [8, 16]   # the pool grids of the backbones above (train checks that its grid is cached)
   batch_size: 16
   threads: 1
 
@@ -105,4 +104,5 @@ executor:
 freeze_overrides:
   steps: CPU smoke run; the frozen 2,000 steps take ~9 GPU-minutes per SmolVLA run
   optimizer: CPU smoke run; with 100 steps instead of 2,000, a 10x learning rate (1e-3) lets the projector learn (see README, smoke signal)
+  pool_grid.pi05: CPU smoke run; pi0.5's eager joint attention over 2 x 256 image tokens made a tiny-pi0.5 step 1.0 s on one core, 2 x 64 tokens (8x8, the tiny tower's own count at patch 28) 0.18 s
   encoder_input: CPU smoke run; 112 px is 4x cheaper per encoder pass (SigLIP-B 1.0 s vs 4.4 s per 16 images, one thread) and the synthetic scenes are 128 px

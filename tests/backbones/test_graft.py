@@ -12,7 +12,7 @@ from graftbench.backbones import backbone_module, build
 from graftbench.backbones.features import Features
 
 FEATURES = Features(("observation.images.image", "observation.images.wrist_image"), state_dim=8, action_dim=7, chunk=50)
-GRID = {"smolvla": 8, "pi05": 16}
+GRID = {"smolvla": 8, "pi05": 8}  # the tiny towers' own token counts (8x8)
 _STAT = {"mean": [0.0] * 8, "std": [1.0] * 8, "min": [-1.0] * 8, "max": [1.0] * 8, "q01": [-1.0] * 8, "q99": [1.0] * 8}
 STATS = {"observation.state": _STAT, "action": {k: v[:7] for k, v in _STAT.items()}}
 

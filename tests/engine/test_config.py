@@ -114,7 +114,7 @@ def test_shipped_profiles_load(profile):
     from pathlib import Path
     from graftbench.engine.runner import Workspace
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
-    expected = ["steps", "optimizer", "encoder_input"] if profile == "smoke" else []
+    expected = ["steps", "optimizer", "pool_grid.pi05", "encoder_input"] if profile == "smoke" else []
     assert [d["constant"] for d in ws.deviations] == expected
 
 

@@ -100,3 +100,33 @@ def test_input_size_resizes_before_the_control_so_the_shuffle_permutes_what_the_
     for b in range(2):
         assert torch.allclose(shuffled.last_pixels[b, 0].flatten().sort().values, resized[b, 0].flatten().sort().values)
     assert not torch.allclose(shuffled.last_pixels, resized)
+
+
+@pytest.mark.parametrize("pool", ["avg", "attn", "perceiver"])
+def test_cached_encoder_grid_gives_every_head_the_output_of_the_encoder(pool):
+    enc = build_encoder("repvit_m1")
+    enc.requires_grad_(False)
+    vision = GraftedVision(InterfaceSpec(enc.channels, 32, 4, pool=pool, input_size=112), enc).eval()
+    img = torch.rand(2, 3, 224, 224) * 2 - 1
+    online = vision(img)
+    with torch.no_grad():
+        grid = vision.grid_features(img)
+    with vision.precomputed([grid]):
+        cached = vision(img)
+    assert torch.allclose(online, cached, atol=1e-6)
+    with pytest.raises(RuntimeError, match="not used"):
+        with vision.precomputed([grid, grid]):
+            vision(img)
+
+
+def test_cached_grids_are_refused_where_the_encoder_output_is_not_fixed():
+    enc = build_encoder("repvit_m1")
+    enc.requires_grad_(False)
+    shuffled = GraftedVision(InterfaceSpec(enc.channels, 32, 4, image_control="shuffle"), enc)
+    with pytest.raises(ValueError):
+        with shuffled.precomputed([]):
+            pass
+    enc.requires_grad_(True)  # as under P2, where LoRA adapters train inside the encoder
+    with pytest.raises(ValueError):
+        with GraftedVision(InterfaceSpec(enc.channels, 32, 4), enc).precomputed([]):
+            pass

@@ -57,13 +57,14 @@ def test_inspect_writes_a_rerun_recording(evaluated, tmp_path):
     assert path.read_bytes()[:4] == b"RRF2"
 
 
-@pytest.mark.parametrize("backbone", ["smolvla", "pi05"])
-def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone):
-    """The feature cache is an optimisation, not a different model: same batch, same noise."""
+@pytest.mark.parametrize("backbone,protocol", [("smolvla", "P1"), ("pi05", "P1"), ("smolvla", "attnpool"),
+                                               ("pi05", "perceiver")])
+def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, protocol):
+    """The feature cache is an optimisation, not a different model: same batch, same noise, any head."""
     from graftbench.recipe import token_cache
     from graftbench.recipe.cell import build_cell, collate, features_of, graft_spec, load_data
     cell = dict(kv.split("=") for kv in SMOKE_CELLS[backbone].split(","))
-    cell["seed"] = int(cell["seed"])
+    cell.update(seed=int(cell["seed"]), protocol=protocol)
     prof = evaluated.profile
     data = load_data(out_dir(evaluated, "split"), out_dir(evaluated, "frames"), cell["suite"])
     feats = features_of(prof.get("data.features"), data.chunk, prof.get("frames.size"))
@@ -71,7 +72,7 @@ def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone):
     built = build_cell(cell, graft_spec(cell, bcfg, prof.get(f"encoders.{cell['encoder']}"), prof.get("train")),
                        bcfg, feats, data.stats, "cpu")
     features_dir = out_dir(evaluated, "features", f"suite={cell['suite']},encoder={cell['encoder']}")
-    tokens = token_cache.TokenCache(features_dir, bcfg["pool_grid"])
+    tokens = token_cache.TokenCache(features_dir)
     windows = data.windows("train")
     batch = built.preprocessor(collate([windows[i] for i in range(4)]))
     frames = [int(windows.starts[i]) for i in range(4)]
@@ -85,9 +86,10 @@ def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone):
 
 def test_uncacheable_protocols_say_why():
     from graftbench.recipe.token_cache import cacheable
-    assert cacheable("P1") == (True, "cached")
+    for p in ("P1", "avgpool_ablation", "attnpool", "perceiver"):
+        assert cacheable(p) == (True, "cached")
     assert cacheable("zero_image")[0] is True
-    for p in ("shuffled_image", "P2", "attnpool", "perceiver", "native", "native_through_interface"):
+    for p in ("shuffled_image", "P2", "native", "native_through_interface"):
         ok, why = cacheable(p)
         assert not ok and why
 

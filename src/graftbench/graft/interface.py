@@ -74,7 +74,7 @@ class AvgPoolHead(nn.Module):
         self.projector = Projector(s.channels, s.width)
 
     def pooled(self, grid: torch.Tensor) -> torch.Tensor:
-        """The frozen part: (B, C, H, W) -> (B, grid^2, C), what the feature cache stores."""
+        """The frozen part: (B, C, H, W) -> (B, grid^2, C)."""
         return self.pool(grid).flatten(2).transpose(1, 2)
 
     def forward(self, grid: torch.Tensor) -> torch.Tensor:
@@ -163,17 +163,19 @@ class GraftedVision(nn.Module):
         self._precomputed: list[torch.Tensor] | None = None
 
     @contextlib.contextmanager
-    def precomputed(self, pooled_per_camera: list[torch.Tensor]):
-        """Serve cached pooled encoder tokens (B, grid^2, C), one per embed_image call in camera
-        order, instead of running the frozen encoder: valid for the average-pool head, whose
-        frozen part (encoder + pool) is deterministic. All must be consumed."""
-        if not isinstance(self.head, AvgPoolHead):
-            raise ValueError(f"precomputed tokens need the average-pool head, not {self.spec.pool}")
-        self._precomputed = list(pooled_per_camera)
+    def precomputed(self, grids_per_camera: list[torch.Tensor]):
+        """Serve cached encoder grids (B, C, h, w), one per embed_image call in camera order,
+        instead of running the encoder: valid while the encoder is frozen and its input
+        deterministic (not under P2 or the shuffle). Every head runs on them as on a fresh grid.
+        All must be consumed."""
+        if self.encoder is None or self.spec.image_control == "shuffle" or any(
+                p.requires_grad for p in self.encoder.parameters()):
+            raise ValueError("cached encoder grids need a frozen candidate encoder and a deterministic input")
+        self._precomputed = list(grids_per_camera)
         try:
             yield
             if self._precomputed:
-                raise RuntimeError(f"{len(self._precomputed)} precomputed token tensors were not used")
+                raise RuntimeError(f"{len(self._precomputed)} precomputed encoder grids were not used")
         finally:
             self._precomputed = None
 
@@ -215,15 +217,10 @@ class GraftedVision(nn.Module):
     def head_forward(self, grid: torch.Tensor) -> torch.Tensor:
         return self.head(grid.float())
 
-    def pooled_features(self, image: torch.Tensor) -> torch.Tensor:
-        """What the feature cache stores: the frozen encoder's grid, average-pooled (B, grid^2, C)."""
-        return self.head.pooled(self.grid_features(image).float())
-
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         if self._precomputed is not None:
-            tokens = self._precomputed.pop(0).to(image.device)
-            return self.head.projector(tokens.float()).to(image.dtype)
-        if self.encoder is None:
+            grid = self._precomputed.pop(0).to(image.device)
+        elif self.encoder is None:
             with torch.no_grad():
                 grid = tokens_to_grid(self.tower_fn(image.float()))
         else:

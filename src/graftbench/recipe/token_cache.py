@@ -1,16 +1,19 @@
-"""Encoder feature cache: each frame's frozen-encoder tokens, computed once and reused.
+"""Encoder feature cache: each frame's frozen-encoder grid, computed once and reused.
 
-The encoder is frozen and the preprocessing deterministic, so for the average-pool head the
-frozen part of the graft -- encoder forward, then AdaptiveAvgPool to the backbone's grid -- is a
+The encoder is frozen and its preprocessing deterministic, so the encoder's output grid is a
 function of the frame alone. The `features` stage computes it once per (encoder, normalisation,
-suite) for every window-start frame and camera, at every pool grid the profile's backbones use,
-and every P1 / avgpool-ablation / zero-image cell of any backbone and seed reads it.
+input size, suite) for every window-start frame and camera, and every P1 / avgpool-ablation /
+attnpool / perceiver / zero-image cell of any backbone and seed reads it: the trainable head
+(average pool to the backbone's grid, attention pool or perceiver, then LayerNorm + Linear) runs
+on the cached grid exactly as it runs on a fresh encoder output. Storing the unpooled grid, not
+pooled tokens, serves every head and every backbone grid from one array, and is no larger than
+the two pooled grids (8x8 + 16x16 tokens) it replaced: SigLIP-B at 224 px is 14x14.
 
 Cannot use it, and say so: shuffled-image (a fresh permutation every step), P2 (the encoder
-trains), attnpool / perceiver (they read the full grid, not the pooled tokens), native and
-native-through-interface (the tower belongs to the backbone checkpoint; not cached yet).
+trains), native and native-through-interface (the tower belongs to the backbone checkpoint;
+not cached).
 
-Layout: tokens_g<grid>.npy (frames, cameras, grid^2, C) float32, frames.npy (frame indices).
+Layout: grid.npy (frames, cameras, C, h, w) float32, frames.npy (frame indices), tokens.json.
 """
 from __future__ import annotations
 
@@ -29,11 +32,9 @@ def cacheable(protocol_name: str) -> tuple[bool, str]:
         return False, "the native tower belongs to the backbone checkpoint (not cached)"
     if p.lora:
         return False, "the encoder trains (LoRA)"
-    if p.pool != "avg":
-        return False, f"the {p.pool} head reads the full encoder grid"
     if p.image_control == "shuffle":
         return False, "a fresh pixel permutation every step"
-    return True, "zero image: one constant token set" if p.image_control == "zero" else "cached"
+    return True, "zero image: one constant encoder grid" if p.image_control == "zero" else "cached"
 
 
 def frame_batch(cache, frames: np.ndarray, camera: str) -> torch.Tensor:
@@ -42,45 +43,39 @@ def frame_batch(cache, frames: np.ndarray, camera: str) -> torch.Tensor:
     return x * 2 - 1
 
 
-def compute(vision_by_grid: dict, cache, frames: np.ndarray, out: Path, batch: int = 16, progress=None) -> dict:
-    """vision_by_grid: {grid: GraftedVision sharing one encoder}; writes tokens_g<grid>.npy."""
+def compute(vision, cache, frames: np.ndarray, out: Path, batch: int = 16, progress=None) -> dict:
+    """Write the encoder grid of `vision` (a GraftedVision; its head is not used) for `frames`."""
     cameras = list(cache.images)
-    arrays = {}
+    grids = None
     chunks = list(range(0, len(frames), batch))
     for start in (progress(chunks, "encode") if progress else chunks):
         idx = frames[start:start + batch]
         for ci, cam in enumerate(cameras):
-            image = frame_batch(cache, idx, cam)
-            grid = next(iter(vision_by_grid.values())).grid_features(image).float()  # one encoder pass
-            for g, vision in vision_by_grid.items():
-                pooled = vision.head.pooled(grid).numpy()
-                if g not in arrays:
-                    arrays[g] = np.lib.format.open_memmap(out / f"tokens_g{g}.npy", mode="w+", dtype=np.float32,
-                                                          shape=(len(frames), len(cameras), *pooled.shape[1:]))
-                arrays[g][start:start + len(idx), ci] = pooled
-    for a in arrays.values():
-        a.flush()
+            grid = vision.grid_features(frame_batch(cache, idx, cam)).float().numpy()
+            if grids is None:
+                grids = np.lib.format.open_memmap(out / "grid.npy", mode="w+", dtype=np.float32,
+                                                  shape=(len(frames), len(cameras), *grid.shape[1:]))
+            grids[start:start + len(idx), ci] = grid
+    grids.flush()
     np.save(out / "frames.npy", frames.astype(np.int64))
-    meta = {"cameras": cameras, "grids": sorted(arrays), "frames": int(len(frames))}
+    meta = {"cameras": cameras, "grid_shape": list(grids.shape[2:]), "frames": int(len(frames))}
     (out / "tokens.json").write_text(json.dumps(meta, indent=1))
     return meta
 
 
 class TokenCache:
-    """Lookup of cached pooled tokens by frame index, for one (encoder, suite) and one grid."""
+    """Lookup of cached encoder grids by frame index, for one (encoder, suite)."""
 
-    def __init__(self, folder: Path, grid: int):
+    def __init__(self, folder: Path):
         self.meta = json.loads((folder / "tokens.json").read_text())
-        if grid not in self.meta["grids"]:
-            raise ValueError(f"{folder}: no cached tokens for pool grid {grid} (cached: {self.meta['grids']}); "
-                             f"add it to the profile's features.grids")
-        self.tokens = np.load(folder / f"tokens_g{grid}.npy", mmap_mode="r")
+        self.grids = np.load(folder / "grid.npy", mmap_mode="r")
         frames = np.load(folder / "frames.npy")
         self.row = {int(f): i for i, f in enumerate(frames)}
 
     def per_camera(self, frames) -> list[torch.Tensor]:
+        """One (B, C, h, w) grid per camera, in the cameras' order."""
         rows = [self.row[int(f)] for f in frames]
-        block = torch.from_numpy(np.array(self.tokens[rows]))  # (B, cameras, tokens, C)
+        block = torch.from_numpy(np.array(self.grids[rows]))  # (B, cameras, C, h, w)
         return [block[:, c] for c in range(block.shape[1])]
 
 
@@ -88,9 +83,8 @@ class ConstantTokens:
     """Zero-image control: the encoder sees the same all-zero image every time."""
 
     def __init__(self, vision, image_size: int, cameras: int):
-        with torch.no_grad():
-            self.tokens = vision.pooled_features(torch.zeros(1, 3, image_size, image_size))  # zeroed by the control
+        self.grid = vision.grid_features(torch.zeros(1, 3, image_size, image_size)).float()  # zeroed by the control
         self.cameras = cameras
 
     def per_camera(self, frames) -> list[torch.Tensor]:
-        return [self.tokens.expand(len(frames), -1, -1) for _ in range(self.cameras)]
+        return [self.grid.expand(len(frames), -1, -1, -1) for _ in range(self.cameras)]

@@ -1,5 +1,6 @@
-"""features: the frozen encoder's pooled tokens for every window-start frame, once per
-(encoder, suite) cell, shared by every backbone, seed and cacheable protocol (recipe.token_cache).
+"""features: the frozen encoder's output grid for every window-start frame, once per
+(encoder, suite) cell, shared by every backbone, seed, head and cacheable protocol
+(recipe.token_cache).
 """
 from __future__ import annotations
 
@@ -24,14 +25,13 @@ def run(ctx: StageContext) -> None:
                      normalisation=ctx.p("train.normalisation", str), input_size=ctx.p("train.encoder_input", int))
     data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
     encoder = frozen_encoder(spec)
-    grids = sorted(ctx.p("features.grids", list))
-    visions = {g: GraftedVision(InterfaceSpec(encoder.channels, 1, g, normalisation=spec.normalisation,
-                                                input_size=spec.input_size), encoder)
-               for g in grids}
+    # the cells' own preprocessing (resize, normalisation); the 1x1 head is never called
+    vision = GraftedVision(InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation,
+                                         input_size=spec.input_size), encoder)
     frames = np.unique(np.concatenate([data.train, data.val]))
     with torch.no_grad():
-        meta = token_cache.compute(visions, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
+        meta = token_cache.compute(vision, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
                                    progress=ctx.progress)
     (ctx.out / "features.json").write_text(json.dumps({**meta, "encoder": cell["encoder"], "suite": cell["suite"],
                                                         "normalisation": spec.normalisation}, indent=1))
-    ctx.log(f"{meta['frames']} frames x {len(meta['cameras'])} cameras, grids {meta['grids']}")
+    ctx.log(f"{meta['frames']} frames x {len(meta['cameras'])} cameras, encoder grid {meta['grid_shape']}")

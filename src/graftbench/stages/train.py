@@ -35,7 +35,7 @@ def cell_setup(ctx: StageContext):
         folders = ctx.inputs.get("features") or {}
         if len(folders) != 1:
             raise RuntimeError(f"expected one features cell for {cell['encoder']}/{cell['suite']}, got {len(folders)}")
-        tokens = token_cache.TokenCache(next(iter(folders.values())), backbone_cfg["pool_grid"])
+        tokens = token_cache.TokenCache(next(iter(folders.values())))
     return data, built, tokens, dev, ("feature cache" if tokens is not None else f"online encoder: {why}")
 
 

@@ -31,7 +31,7 @@ TINY_GEMMA = {
     "tiny_vlm": dict(width=64, depth=2, mlp_dim=128, num_heads=8, num_kv_heads=1, head_dim=16),
     "tiny_expert": dict(width=32, depth=2, mlp_dim=64, num_heads=8, num_kv_heads=1, head_dim=16),
 }
-TINY_VISION = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=2, num_attention_heads=4, patch_size=14)
+TINY_VISION = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=2, num_attention_heads=4, patch_size=28)
 STOCK_FOR = {"tiny_vlm": "gemma_2b", "tiny_expert": "gemma_300m"}
 PIN = "0.6.1"
 
