@@ -6,8 +6,9 @@ input size, suite) for every window-start frame and camera, and every P1 / avgpo
 attnpool / perceiver / zero-image cell of any backbone and seed reads it: the trainable head
 (average pool to the backbone's grid, attention pool or perceiver, then LayerNorm + Linear) runs
 on the cached grid exactly as it runs on a fresh encoder output. Storing the unpooled grid, not
-pooled tokens, serves every head and every backbone grid from one array, and is no larger than
-the two pooled grids (8x8 + 16x16 tokens) it replaced: SigLIP-B at 224 px is 14x14.
+pooled tokens, serves every head and every backbone grid from one array, and at the paper's
+sizes it is the smaller choice: SigLIP-B at 224 px gives 14x14 = 196 tokens per image, pooled
+copies for both backbones 8x8 + 16x16 = 320.
 
 Cannot use it, and say so: shuffled-image (a fresh permutation every step), P2 (the encoder
 trains), native and native-through-interface (the tower belongs to the backbone checkpoint;

@@ -10,7 +10,9 @@ variant name. `tiny_pi05()` patches exactly those, for the duration of a `with` 
    8 heads (`compute_layer_complete` hard-codes 8 * head_dim) and share heads, kv heads, head dim
    and depth, as the joint attention of VLM and expert requires.
 2. `modeling_pi05.PaliGemmaForConditionalGenerationWithPiGemma` / `PiGemmaForCausalLM`:
-   subclasses that shrink the vocabulary and the vision tower just before allocation.
+   subclasses that shrink the vocabulary and the vision tower just before allocation. The tiny
+   tower uses patch 28 at 224 px: 8x8 = 64 tokens per camera (the real one: 16x16 = 256), since
+   pi0.5's eager joint attention over 2 x 256 image tokens dominated a CPU step (1.0 s vs 0.18 s).
 3. `processor_pi05.TokenizerProcessorStep`: bound to a locally trained tokenizer object.
 4. `PI05Config.__post_init__`: validates tiny variant names as their stock counterparts.
 
