@@ -168,8 +168,7 @@ class GraftedVision(nn.Module):
         instead of running the encoder: valid while the encoder is frozen and its input
         deterministic (not under P2 or the shuffle). Every head runs on them as on a fresh grid.
         All must be consumed."""
-        if self.encoder is None or self.spec.image_control == "shuffle" or any(
-                p.requires_grad for p in self.encoder.parameters()):
+        if self.encoder is None or self.spec.image_control == "shuffle" or self.encoder_trains():
             raise ValueError("cached encoder grids need a frozen candidate encoder and a deterministic input")
         self._precomputed = list(grids_per_camera)
         try:
@@ -206,10 +205,14 @@ class GraftedVision(nn.Module):
         self.last_pixels = pixels.detach()
         return self.normalise(pixels)
 
+    def encoder_trains(self) -> bool:
+        """True under P2, where LoRA adapters inside the encoder train."""
+        return any(p.requires_grad for p in self.encoder.parameters())
+
     def grid_features(self, image: torch.Tensor) -> torch.Tensor:
         """The frozen part: (B, 3, H, W) backbone image -> (B, C, h, w) encoder grid."""
         x = self.encoder_input(image)
-        if any(p.requires_grad for p in self.encoder.parameters()):  # P2: LoRA trains inside
+        if self.encoder_trains():
             return self.encoder(x)
         with torch.no_grad():
             return self.encoder(x)
