@@ -1,38 +1,54 @@
 # The pre-registration. Fixed before the pi0.5 matrix was run; its digest is stamped into every
 # artifact, and a matrix cell outside it is refused unless `graftbench run --exploratory`
 # (which labels that cell, and everything computed from it, as exploratory).
-study: frozen-backbone grafting of vision encoders into released VLA policies
-frozen_at: before the pi0.5 matrix; seed 44 added afterwards (see seeds.robustness)
+#
+# The engine reads `axes`, `registered_by`, `default`, `protocols`, `additions`,
+# `protocol_constants` and `bindings`; it passes `study` to the stages untouched.
 
-backbones: [smolvla, pi05]
-suites: [spatial, object]
-encoders: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1]
+study:
+  title: frozen-backbone grafting of vision encoders into released VLA policies
+  frozen_at: before the pi0.5 matrix; seed 44 added afterwards (see additions)
+  metric:
+    primary: val_mse
+    auxiliary: val_l1
+    direction: lower_is_better
+    units: raw action units, after the policy's post-processor
+  headline_pair: [siglip_base, dinov2_small]   # the pair whose order the paper's claims are about
+  controls: {encoder: siglip_base, seed: 42}   # the sanity controls' reference cell (P1 of this encoder)
 
-seeds:
-  primary: [42, 43]
-  robustness:
-    seeds: [44]
-    encoders: [siglip_base, dinov2_small]
-    protocols: [P1]
-    added_after_freeze: true
+# The axes of a study cell, in cell-id order, each with its pre-registered values.
+axes:
+  backbone: [smolvla, pi05]
+  suite: [spatial, object]
+  encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1]
+  seed: [42, 43]
+  protocol: [P1, native, native_through_interface, zero_image, shuffled_image, P2, attnpool, perceiver,
+             avgpool_ablation]
 
-metric:
-  primary: val_mse
-  auxiliary: val_l1
-  direction: lower_is_better
-  units: raw action units, after the policy's post-processor
+# The axis whose value says which values of the other axes were registered, and the value a cell
+# has when it does not name one.
+registered_by: protocol
+default: {protocol: P1}
 
-# Per protocol: the axis values it was registered for ("pool" = every encoder above).
+# Per protocol: the axes it restricts, to these values (an axis not named: every value above).
 protocols:
-  P1: {encoders: pool}                                   # frozen encoder, pool + LayerNorm + Linear trained
-  native: {encoders: [native]}                           # unmodified tower and connector, same recipe
-  native_through_interface: {encoders: [native], seeds: [42]}
-  zero_image: {encoders: [siglip_base], seeds: [42]}
-  shuffled_image: {encoders: [siglip_base], seeds: [42]}
-  P2: {encoders: [siglip_base, fastvit_sa12], suites: [spatial], seeds: [42]}     # rank-8 LoRA in the encoder
-  attnpool: {encoders: [siglip_base, dinov2_small], backbones: [smolvla], suites: [spatial], seeds: [42]}
-  perceiver: {encoders: [siglip_base, dinov2_small], backbones: [smolvla], suites: [spatial], seeds: [42]}
-  avgpool_ablation: {encoders: [siglip_base, dinov2_small], backbones: [smolvla], suites: [spatial], seeds: [42]}
+  P1: {}                                                  # frozen encoder, pool + LayerNorm + Linear trained
+  native: {encoder: [native]}                             # unmodified tower and connector, same recipe
+  native_through_interface: {encoder: [native], seed: [42]}
+  zero_image: {encoder: [siglip_base], seed: [42]}
+  shuffled_image: {encoder: [siglip_base], seed: [42]}
+  P2: {encoder: [siglip_base, fastvit_sa12], suite: [spatial], seed: [42]}     # rank-8 LoRA in the encoder
+  attnpool: {encoder: [siglip_base, dinov2_small], backbone: [smolvla], suite: [spatial], seed: [42]}
+  perceiver: {encoder: [siglip_base, dinov2_small], backbone: [smolvla], suite: [spatial], seed: [42]}
+  avgpool_ablation: {encoder: [siglip_base, dinov2_small], backbone: [smolvla], suite: [spatial], seed: [42]}
+
+# Values registered after the freeze, for the cells matching `where` only (stamped as such).
+additions:
+  - axis: seed
+    values: [44]
+    where: {encoder: [siglip_base, dinov2_small], protocol: [P1]}
+    added_after_freeze: true
+    reason: robustness seed for the headline pair, added after the pi0.5 matrix was run
 
 protocol_constants:
   steps: 2000

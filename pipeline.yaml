@@ -13,14 +13,14 @@ version: 1
 stages:
   fetch:
     description: every suite as a hash-verified LeRobotDataset (hub at a pinned revision, a local copy, or synthetic)
-    entry: graftbench.stages.fetch:run
+    entry: stages.fetch:run
     params: [data]
     files: [data_hashes/*.json]
     outputs: [datasets.json]
 
   split:
     description: episode-level train/val split, T-step window starts, training-only normalisation statistics
-    entry: graftbench.stages.split:run
+    entry: stages.split:run
     needs: [fetch]
     params: [split]
     outputs: [split.json]
@@ -28,14 +28,14 @@ stages:
 
   frames:
     description: pre-decoded uint8 frame cache at the unified 224x224 bilinear resize (memory-mapped)
-    entry: graftbench.stages.frames:run
+    entry: stages.frames:run
     needs: [fetch]
     params: [frames, data.features.cameras]
     outputs: [frames.json]
 
   features:
     description: the frozen encoder's output grid for every window-start frame (shared by every backbone, seed and head)
-    entry: graftbench.stages.features:run
+    entry: stages.features:run
     needs: [split, frames]
     params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
     matrix: features
@@ -43,7 +43,7 @@ stages:
 
   backbone:
     description: the frozen base policy per (backbone, suite) -- the released checkpoint, or a tiny variant trained here
-    entry: graftbench.stages.backbone:run
+    entry: stages.backbone:run
     needs: [split, frames]
     params: ["backbones.{backbone}", data.features, frames.size, train.threads]
     matrix: bases
@@ -51,7 +51,7 @@ stages:
 
   train:
     description: one projector (or LoRA / pooling head) training run per matrix cell
-    entry: graftbench.stages.train:run
+    entry: stages.train:run
     needs: [split, frames, features, backbone]
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
@@ -59,7 +59,7 @@ stages:
 
   evaluate:
     description: offline action MSE / L1 on the validation windows, one results row and MCAP log per run
-    entry: graftbench.stages.evaluate:run
+    entry: stages.evaluate:run
     needs: [train, split, frames, features, backbone]
     params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
@@ -68,21 +68,21 @@ stages:
 
   controls:
     description: sanity-control gaps per (backbone, suite) -- vision, shuffle and wrapper gaps -- from the results rows
-    entry: graftbench.stages.controls:run
+    entry: stages.controls:run
     needs: [evaluate]
     outputs: [controls.json]
     publish: [controls.json]
 
   latency:
     description: batch-1 224x224 forward latency of each candidate encoder (median of 100), labelled with the device
-    entry: graftbench.stages.latency:run
+    entry: stages.latency:run
     params: [latency, encoders]
     outputs: [latency.json]
     publish: [latency.json]
 
   stats:
     description: tables, rank statistics, bootstrap intervals, figures (from the results rows only)
-    entry: graftbench.stages.stats:run
+    entry: stages.stats:run
     needs: [evaluate, controls, latency, fetch]
     params: [stats, encoders, backbones]
     files: [paper/released.yaml]
@@ -91,7 +91,7 @@ stages:
 
   paper:
     description: the LaTeX report built with latexmk from the generated tables and figures
-    entry: graftbench.stages.paper:run
+    entry: stages.paper:run
     needs: [stats]
     files: [paper/*.tex]
     outputs: [report.pdf]

@@ -133,7 +133,7 @@ def test_killed_training_resumes_bitwise(evaluated, tmp_path):
 
 
 def test_control_gaps_by_hand():
-    from graftbench.stages.controls import gaps
+    from stages.controls import gaps
     base = {"backbone": "b", "suite": "s", "seed": 42}
     rows = [dict(base, protocol="P1", encoder="siglip_base", val_mse=0.10),
             dict(base, protocol="zero_image", encoder="siglip_base", val_mse=0.15),

@@ -9,11 +9,11 @@ import json
 import numpy as np
 import torch
 
-from ..backbones.base import GraftSpec, frozen_encoder
-from ..engine.context import StageContext
-from ..graft.interface import GraftedVision, InterfaceSpec
-from ..recipe import token_cache
-from ..recipe.cell import load_data
+from graftbench.backbones.base import GraftSpec, frozen_encoder
+from graftbench.engine.context import StageContext
+from graftbench.graft.interface import GraftedVision, InterfaceSpec
+from graftbench.recipe import token_cache
+from graftbench.recipe.cell import load_data
 
 
 def run(ctx: StageContext) -> None:

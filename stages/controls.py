@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 
-from ..engine.context import StageContext
+from graftbench.engine.context import StageContext
 
 
 def gaps(rows: list[dict], seed: int = 42) -> dict:

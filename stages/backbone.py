@@ -15,10 +15,10 @@ import time
 
 import torch
 
-from ..backbones.base import GraftSpec
-from ..engine.context import StageContext
-from ..recipe.cell import build_cell, collate, device, features_of, load_data
-from ..recipe.train import batch_indices
+from graftbench.backbones.base import GraftSpec
+from graftbench.engine.context import StageContext
+from graftbench.recipe.cell import build_cell, collate, device, features_of, load_data
+from graftbench.recipe.train import batch_indices
 
 
 def run(ctx: StageContext) -> None:

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import json
 
-from ..data import frame_cache
-from ..engine.context import StageContext
+from graftbench.data import frame_cache
+from graftbench.engine.context import StageContext
 
 
 def run(ctx: StageContext) -> None:

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import json
 
-from ..engine.context import StageContext
-from ..recipe import mcap_log
-from ..recipe.evaluate import evaluate
-from ..recipe.train import load_trained
-from .train import cell_setup
+from graftbench.engine.context import StageContext
+from graftbench.recipe import mcap_log
+from graftbench.recipe.evaluate import evaluate
+from graftbench.recipe.train import load_trained
+from stages.train import cell_setup
 
 
 def run(ctx: StageContext) -> None:

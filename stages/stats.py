@@ -13,11 +13,11 @@ from collections import defaultdict
 
 import numpy as np
 
-from ..engine.context import StageContext
-from ..graft.encoders import ENCODERS
-from ..recipe import mcap_log
-from ..stats import bootstrap, figures, latex, released, tables
-from ..stats.compare import compare, data_checks, released_values, stamp_checks
+from graftbench.engine.context import StageContext
+from graftbench.graft.encoders import ENCODERS
+from graftbench.recipe import mcap_log
+from graftbench.stats import bootstrap, figures, latex, released, tables
+from graftbench.stats.compare import compare, data_checks, released_values, stamp_checks
 
 RANDOM_WEIGHTS_NOTE = ("Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
                        "trained briefly on the synthetic suites) and the suites are synthetic. Every number here "

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import torch
 
-from ..engine.context import StageContext
-from ..backbones.base import load_base_weights
-from ..recipe import token_cache
-from ..recipe.cell import build_cell, device, features_of, graft_spec, load_data
-from ..recipe.train import save_result, train
+from graftbench.engine.context import StageContext
+from graftbench.backbones.base import load_base_weights
+from graftbench.recipe import token_cache
+from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data
+from graftbench.recipe.train import save_result, train
 
 
 def cell_setup(ctx: StageContext):

@@ -11,10 +11,10 @@ import json
 
 import numpy as np
 
-from ..data import lerobot_io
-from ..data import split as sp
-from ..engine.context import StageContext
-from ..engine.errors import ConfigError
+from graftbench.data import lerobot_io
+from graftbench.data import split as sp
+from graftbench.engine.context import StageContext
+from graftbench.engine.errors import ConfigError
 
 
 def run(ctx: StageContext) -> None:

@@ -18,9 +18,9 @@ import shutil
 import time
 from pathlib import Path
 
-from ..data import hashes, lerobot_io, synthetic
-from ..engine.context import StageContext
-from ..engine.errors import ConfigError
+from graftbench.data import hashes, lerobot_io, synthetic
+from graftbench.engine.context import StageContext
+from graftbench.engine.errors import ConfigError
 
 
 def run(ctx: StageContext) -> None:

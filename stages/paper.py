@@ -9,7 +9,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 
-from ..engine.context import StageContext
+from graftbench.engine.context import StageContext
 
 
 def run(ctx: StageContext) -> None:

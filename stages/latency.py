@@ -14,8 +14,8 @@ import time
 
 import torch
 
-from ..engine.context import StageContext
-from ..graft.encoders import build_encoder, parameter_count
+from graftbench.engine.context import StageContext
+from graftbench.graft.encoders import build_encoder, parameter_count
 
 
 def device_label(device: str, threads: int) -> str:
