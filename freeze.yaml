@@ -22,11 +22,9 @@ axes:
   suite: [spatial, object]
   encoder: [siglip_base, dinov2_small, fastvit_sa12, repvit_m1]
   seed: [42, 43]
-  protocol: [P1, native, native_through_interface, zero_image, shuffled_image, P2, attnpool, perceiver,
-             avgpool_ablation]
 
-# The axis whose value says which values of the other axes were registered, and the value a cell
-# has when it does not name one.
+# The axis whose value says which values of the other axes were registered (its values are the
+# keys of `protocols`; it comes last in a cell id), and the value a cell has when it names none.
 registered_by: protocol
 default: {protocol: P1}
 

@@ -1,6 +1,6 @@
 # The study as a DAG. The engine (src/graftbench/engine) reads this file; it knows nothing else
 # about the science. Per stage:
-#   entry    module:function called with a StageContext
+#   entry    module:function called with a StageContext (the modules are in stages/)
 #   needs    upstream stages (their output folders arrive as ctx.inputs)
 #   params   dotted profile keys the stage reads; "{axis}" takes the matrix cell's value, so a cell
 #            depends only on its own backbone's/encoder's settings
@@ -10,6 +10,21 @@
 #   publish  outputs copied to results/<profile>/ (stable paths for people and scripts)
 #   planned  declared, not implemented yet: `graftbench run` stops before it and says so
 version: 1
+
+# Every profile is checked against this typed schema (unknown keys refused, types and ranges).
+profile_schema: graftbench.profile_schema:Profile
+
+# Execution settings: read by the stages, recorded in every manifest and results row, never part
+# of a cache key. `may_change_bits`: on CPU a different value can change the last bits of a
+# result, so `graftbench verify --profile P` flags a results log whose rows mix values.
+settings:
+  train.threads: {may_change_bits: true, why: intra-op thread count changes float reduction order}
+  train.checkpoint_every: {may_change_bits: false, why: a resumed run draws the same batches (recipe/train.py)}
+  features.threads: {may_change_bits: true, why: intra-op thread count changes float reduction order}
+
+# Distributions whose versions every manifest records.
+stamp_libraries: [torch, lerobot, timm, transformers, huggingface_hub, safetensors, numpy]
+
 stages:
   fetch:
     description: every suite as a hash-verified LeRobotDataset (hub at a pinned revision, a local copy, or synthetic)

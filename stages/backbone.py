@@ -6,19 +6,21 @@ random-weight variants know nothing, and a frozen random backbone cannot use any
 zero-image, shuffled-image and SigLIP cells scored alike), so this stage first trains the tiny
 policy natively -- its own tower, connector, language model and expert, all trainable -- on the
 suite's training windows (`backbones.<name>.pretrain`), as the released policies were trained
-before the study froze them. Output: base.json, and base.safetensors when trained here.
+before the study froze them, through the cells' training loop (recipe.train.fit). Output: base.json,
+and base.safetensors when trained here; wall time and memory go to the manifest (`ctx.note`).
 """
 from __future__ import annotations
 
-import json
-import time
-
 import torch
 
+from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec
 from graftbench.engine.context import StageContext
-from graftbench.recipe.cell import build_cell, collate, device, features_of, load_data
-from graftbench.recipe.train import batch_indices
+from graftbench.graft.encoders import NATIVE
+from graftbench.recipe.cell import build_cell, device, features_of, load_data
+from graftbench.recipe.train import Recipe, fit, peak_memory_mb
+
+PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 
 
 def run(ctx: StageContext) -> None:
@@ -27,34 +29,26 @@ def run(ctx: StageContext) -> None:
     bcfg = ctx.p(f"backbones.{name}", dict)
     pretrain = bcfg.get("pretrain")
     if not pretrain:
-        (ctx.out / "base.json").write_text(json.dumps({"backbone": name, "suite": suite, "base": bcfg["variant"],
-                                                       "trained_here": False}, indent=1))
+        write_json_atomic(ctx.out / "base.json", {"backbone": name, "suite": suite, "base": bcfg["variant"],
+                                                  "trained_here": False})
         ctx.log(f"base: {bcfg['variant']} as released")
         return
-    data = load_data(ctx.inputs["split"], ctx.inputs["frames"], suite)
+    data = load_data(ctx.input("split"), ctx.input("frames"), suite)
     features = features_of(ctx.p("data.features", dict), data.chunk, ctx.p("frames.size", int))
-    cell = {"backbone": name, "suite": suite, "encoder": "native", "seed": pretrain["seed"], "protocol": "native"}
+    recipe = Recipe.for_base(pretrain)
+    cell = {"backbone": name, "suite": suite, "encoder": NATIVE.name, "seed": recipe.seed, "protocol": PROTOCOL}
     dev = device()
-    built = build_cell(cell, GraftSpec(protocol="native", grid=bcfg["pool_grid"]), bcfg, features, data.stats, dev)
-    policy = built.policy
-    policy.requires_grad_(True)
-    opt = torch.optim.AdamW(policy.parameters(), lr=pretrain["lr"], weight_decay=pretrain.get("weight_decay", 0.0))
-    windows = data.windows("train")
-    policy.train()
-    losses, t0 = [], time.perf_counter()
-    for step in ctx.progress(range(pretrain["steps"]), "pretrain"):
-        picks = batch_indices(pretrain["seed"], len(windows), step, pretrain["batch"])
-        batch = built.preprocessor(collate([windows[int(i)] for i in picks]))
-        loss, _ = policy.forward(batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        losses.append(loss.item())
+    built = build_cell(cell, GraftSpec(protocol=PROTOCOL, grid=bcfg["pool_grid"]), bcfg, features, data.norm_stats, dev)
+    built.policy.requires_grad_(True)
+    checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
+    fitted = fit(built.policy, built.preprocessor, data.windows("train"), recipe, dev, checkpoints,
+                 progress=ctx.progress, log=ctx.log)
+    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
     from safetensors.torch import save_file
-    # clones: safetensors refuses tensors that share storage (tied weights)
-    save_file({k: v.detach().cpu().clone().contiguous() for k, v in policy.state_dict().items()},
+    # the whole state (buffers too); clones: safetensors refuses tensors that share storage (tied weights)
+    save_file({k: v.detach().cpu().clone().contiguous() for k, v in built.policy.state_dict().items()},
               ctx.out / "base.safetensors")
-    summary = {"backbone": name, "suite": suite, "base": f"{bcfg['variant']} trained here", "trained_here": True,
-               "pretrain": pretrain, "losses": losses, "wall_s": round(time.perf_counter() - t0, 2)}
-    (ctx.out / "base.json").write_text(json.dumps(summary, indent=1))
-    ctx.log(f"pretrained {pretrain['steps']} steps: loss {losses[0]:.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}")
+    losses = fitted.losses
+    write_json_atomic(ctx.out / "base.json", {"backbone": name, "suite": suite, "base": f"{bcfg['variant']} trained here",
+                                              "trained_here": True, "pretrain": pretrain, "losses": losses})
+    ctx.log(f"pretrained {recipe.steps} steps: loss {losses[0]:.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}")

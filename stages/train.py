@@ -1,50 +1,60 @@
 """train: one cell of the study's matrix -- build the grafted policy, run the recipe, keep the
-trained tensors (recipe.train). Cached cells read the features stage's tokens.
+trained tensors (recipe.train). Cached cells read the features stage's encoder grids.
+
+Output: trainable.safetensors, graft.json and train.json (the loss curve, steps, trainable
+parameters, how the encoder ran: all determined by the inputs). Wall time, peak memory, the step a
+run resumed from and the device go to the node's manifest (`ctx.note`).
 """
 from __future__ import annotations
 
-
 import torch
 
-from graftbench.engine.context import StageContext
 from graftbench.backbones.base import load_base_weights
-from graftbench.recipe import token_cache
+from graftbench.engine.context import StageContext
+from graftbench.engine.errors import ConfigError
+from graftbench.recipe import grid_cache, precision
 from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data
-from graftbench.recipe.train import save_result, train
+from graftbench.recipe.train import Recipe, fit, peak_memory_mb, save_result
 
 
 def cell_setup(ctx: StageContext):
-    """What train and evaluate both need for a cell: its data, built policy and token source."""
+    """What train and evaluate both need for a cell: its data, built policy, encoder-grid source,
+    device and precision, and how its encoder runs (a sentence)."""
     torch.set_num_threads(ctx.p("train.threads", int))
     cell = ctx.cell
     backbone_cfg = ctx.p(f"backbones.{cell['backbone']}", dict)
-    data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
+    data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
     features = features_of(ctx.p("data.features", dict), data.chunk, ctx.p("frames.size", int))
     spec = graft_spec(cell, backbone_cfg, ctx.p(f"encoders.{cell['encoder']}", dict), ctx.p("train", dict))
     dev = device()
-    built = build_cell(cell, spec, backbone_cfg, features, data.stats, dev)
-    base = next(iter(ctx.inputs["backbone"].values())) if isinstance(ctx.inputs["backbone"], dict) else ctx.inputs["backbone"]
+    try:
+        prec = precision.resolve(ctx.p("train.precision", (str, dict)), dev)
+    except ValueError as exc:
+        raise ConfigError(ctx.profile_path, "train.precision", str(exc), "bf16, fp16 or fp32, per device") from None
+    built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev)
+    base = ctx.input("backbone")
     if (base / "base.safetensors").is_file():  # a tiny base trained by the backbone stage
         from safetensors.torch import load_file
         load_base_weights(built.policy, load_file(base / "base.safetensors"))
-    ok, why = token_cache.cacheable(cell["protocol"])
-    tokens = None
-    if ok and cell["protocol"] == "zero_image":
-        tokens = token_cache.ConstantTokens(built.vision, features.image_size, len(features.cameras))
+    ok, why = grid_cache.cacheable(cell["protocol"])
+    grids = None
+    if ok and built.vision.spec.image_control == "zero":
+        grids = grid_cache.ConstantGrid(built.vision, features.image_size, len(features.cameras))
     elif ok:
-        folders = ctx.inputs.get("features") or {}
-        if len(folders) != 1:
-            raise RuntimeError(f"expected one features cell for {cell['encoder']}/{cell['suite']}, got {len(folders)}")
-        tokens = token_cache.TokenCache(next(iter(folders.values())))
-    return data, built, tokens, dev, ("feature cache" if tokens is not None else f"online encoder: {why}")
+        grids = grid_cache.GridCache(ctx.input("features"))
+    return data, built, grids, dev, prec, ("feature cache" if grids is not None else f"online encoder: {why}")
 
 
 def run(ctx: StageContext) -> None:
-    data, built, tokens, dev, how = cell_setup(ctx)
+    data, built, grids, dev, prec, how = cell_setup(ctx)
     trainable = sum(p.numel() for p in built.policy.parameters() if p.requires_grad)
-    ctx.log(f"{trainable:,} trainable parameters; {how}")
-    summary = train(built, data, tokens, ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict),
-                    int(ctx.cell["seed"]), ctx.scratch, dev, progress=ctx.progress, log=ctx.log)
-    summary.update(trainable_params=trainable, encoder_path=how, device=dev)
-    save_result(built, ctx.out, summary)
-    ctx.log(f"loss {summary['losses'][0]:.4f} -> {summary['losses'][-1]:.4f} in {summary['train_wall_s']:.1f}s")
+    ctx.log(f"{trainable:,} trainable parameters; {how}; {prec} on {dev}")
+    recipe = Recipe.for_cell(ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict),
+                             int(ctx.cell["seed"]), prec)
+    checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
+    fitted = fit(built.policy, built.preprocessor, data.windows("train"), recipe, dev, checkpoints,
+                 vision=built.vision, grids=grids, progress=ctx.progress, log=ctx.log)
+    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
+    save_result(built, ctx.out, {"losses": fitted.losses, "steps": recipe.steps, "trainable_params": trainable,
+                                 "encoder_path": how})
+    ctx.log(f"loss {fitted.losses[0]:.4f} -> {fitted.losses[-1]:.4f} in {fitted.wall_s:.1f}s")

@@ -2,28 +2,68 @@
 from __future__ import annotations
 
 import argparse
+import difflib
+import errno
 import json
+import os
+import re
 import sys
 import time
 from pathlib import Path
 
-from .engine.errors import FreezeViolation, GraftbenchError
+from .engine.errors import ConfigError, GraftbenchError
+
+_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")  # 1e-4: YAML 1.1 reads it as a string
+
+
+def parse_sets(items: list[str] | None) -> list[tuple[str, object]]:
+    """`--set train.steps=500 --set data.source=/data` -> [("train.steps", 500), ("data.source", "/data")].
+    Values are YAML (`true`, `null`, `[0.9, 0.99]`); an empty value is null."""
+    import yaml
+    out = []
+    for text in items or ():
+        key, eq, raw = text.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ConfigError("--set", "", f"'{text}' is not KEY=VALUE",
+                              "give a dotted profile key and a value, e.g. --set train.steps=500")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError("--set", key, f"value {raw!r} is not valid YAML ({getattr(exc, 'problem', exc)})",
+                              "quote it, e.g. --set 'data.source=\"/my dir\"'") from None
+        if isinstance(value, str) and _FLOAT.fullmatch(value):
+            value = float(value)
+        out.append((key, value))
+    return out
+
+
+def _root(args) -> Path:
+    from .engine.runner import find_root
+    return Path(args.root).resolve() if args.root else find_root()
 
 
 def _workspace(args):
-    from .engine.runner import Workspace, find_root
-    root = Path(args.root).resolve() if args.root else find_root()
-    return Workspace(root, args.profile or "smoke", Path(args.store) if args.store else None,
+    from .engine.runner import Workspace
+    return Workspace(_root(args), args.profile or "smoke", Path(args.store) if args.store else None,
                      exploratory=getattr(args, "exploratory", False),
-                     results_root=Path(args.results) if args.results else None)
+                     results_root=Path(args.results) if args.results else None,
+                     overrides=getattr(args, "overrides", None) or None)
+
+
+def _check_stages(ws, names: list[str]) -> None:
+    known = list(ws.pipeline.stages)
+    for name in names:
+        if name not in ws.pipeline.stages:
+            close = difflib.get_close_matches(name, known, n=1)
+            raise ConfigError("STAGE", "", f"unknown stage '{name}'" + (f"; did you mean '{close[0]}'?" if close else ""),
+                              f"the stages of {ws.pipeline.path.name} are {', '.join(known)}")
 
 
 def cmd_run(args) -> int:
     t0 = time.perf_counter()
     ws = _workspace(args)
-    for name in args.stages:
-        if name not in ws.pipeline.stages:
-            raise GraftbenchError(f"unknown stage '{name}'; stages are {list(ws.pipeline.stages)}")
+    _check_stages(ws, args.stages)
     if ws.deviations:
         devs = ", ".join(f"{d['constant']}={d['profile']} (frozen {d['frozen']})" for d in ws.deviations)
         print(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}", file=sys.stderr)
@@ -37,6 +77,7 @@ def cmd_run(args) -> int:
 
 def cmd_status(args) -> int:
     ws = _workspace(args)
+    _check_stages(ws, args.stages)
     rows = ws.plan(args.stages or None)
     if args.json:
         print(json.dumps([{"node": r.node.label, "stage": r.node.stage.name, "cell": r.node.cell, "state": r.state,
@@ -69,17 +110,27 @@ def cmd_dag(args) -> int:
 
 def cmd_verify(args) -> int:
     """Released claims (paper/released.yaml) and/or the profile's artifacts; exit 1 on any failure."""
+    root = _root(args)
+    released = root / "paper" / "released.yaml"  # the repository in use (--root), not the package's own copy
+    want_results = args.only == "results" or (args.only is None and args.profile)
+    ws = _workspace(args) if want_results or args.only in (None, "artifacts") else None
+    if want_results:
+        log = ws.results_dir / "runs.jsonl"
+        if not log.is_file():
+            raise GraftbenchError(f"{log}: no results log for profile {ws.profile.name}; "
+                                  f"run `graftbench run --profile {ws.profile.name}` first")
+    if args.only in (None, "claims") or want_results:
+        _load_released(released)
     rows = []
     if args.only in (None, "claims"):
         from .stats.released import verify
-        rows += [r.as_dict() for r in verify()]
+        rows += [r.as_dict() for r in verify(released)]
     if args.only in (None, "artifacts"):
         from .engine.verify import verify_store
-        ws = _workspace(args)
         rows += [{"id": r["id"], "where": r["where"], "released": "-", "recomputed": r["detail"], "tolerance": "-",
                   "status": r["status"]} for r in verify_store(ws)]
-    if args.only == "results" or (args.only is None and args.profile):
-        rows += _results_rows(_workspace(args))
+    if want_results:
+        rows += _results_rows(ws, released)
     failed = [r for r in rows if r["status"] != "pass"]
     if args.json:
         print(json.dumps(rows, indent=1))
@@ -93,11 +144,29 @@ def cmd_verify(args) -> int:
     return 1 if failed else 0
 
 
-def _results_rows(ws) -> list[dict]:
-    """results/<profile>/runs.jsonl against the released cells and top-1s; stamps; data digests."""
+def _load_released(path: Path) -> dict:
+    """paper/released.yaml, or one line saying why it cannot be read."""
+    import yaml
+    from .stats import released as rel
+    if not path.is_file():
+        raise ConfigError(path, "", "file not found",
+                          "verify reads the released numbers of the repository in use (--root)")
+    try:
+        return rel.load(path)
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ConfigError(path, "", f"not a released-numbers file ({type(exc).__name__}: {exc})",
+                          "it needs `values:` (groups of id: printed value) and `claims:`") from None
+
+
+def _results_rows(ws, released: Path | None = None) -> list[dict]:
+    """results/<profile>/runs.jsonl against the released cells and top-1s; stamps; data digests.
+    The released numbers are those of the workspace's repository (paper/released.yaml)."""
     from .stats import compare as cmp
     rows = cmp.load_rows(ws.results_dir / "runs.jsonl")
-    out = cmp.compare(rows, cmp.released_values(), ws.profile.name) + cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name)
+    values = _load_released(released or ws.root / "paper" / "released.yaml")["values"]
+    out = cmp.compare(rows, values, ws.profile.name) + cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name)
     ref = ws.store.read_ref(ws.profile.name, "fetch", "_")
     if ref is None:
         out.append({"id": "data:fetch", "where": "fetch", "released": "-", "recomputed": "no fetch artifact",
@@ -116,12 +185,33 @@ def cmd_inspect(args) -> int:
 
 def cmd_hash_data(args) -> int:
     from .data.hashes import write_manifest
-    extra = json.loads(args.extra) if args.extra else {}
+    folder = Path(args.dir)
+    if not folder.is_dir():
+        raise ConfigError(folder, "", "no such folder" if not folder.exists() else "not a folder",
+                          "give the dataset folder to hash (a LeRobotDataset copy, or a generated suite)")
+    try:
+        extra = json.loads(args.extra) if args.extra else {}
+    except json.JSONDecodeError as exc:
+        raise ConfigError("--extra", "", f"not valid JSON: {exc.msg} at character {exc.pos}",
+                          """give a JSON object, e.g. --extra '{"generator": "synthetic_spatial"}'""") from None
+    if not isinstance(extra, dict):
+        raise ConfigError("--extra", "", f"must be a JSON object, got {type(extra).__name__}",
+                          """e.g. --extra '{"generator": "synthetic_spatial"}'""")
     if args.repo_id:
         extra.update(repo_id=args.repo_id, revision=args.revision)
-    path = write_manifest(Path(args.dir), Path(args.out) if args.out else None, name=args.name, extra=extra)
+    path = write_manifest(folder, Path(args.out) if args.out else None, name=args.name, extra=extra)
     print(path)
     return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -132,6 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--root", help="repository root (default: the folder holding pipeline.yaml)")
     common.add_argument("--store", help="artifact store (default: $GRAFTBENCH_STORE or .graftbench/store)")
     common.add_argument("--results", help="stable result paths root (default: $GRAFTBENCH_RESULTS or results/)")
+    common.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override a profile value for this command (repeatable), e.g. --set train.steps=500; "
+                             "checked by the profile schema; overriding a frozen constant labels the run exploratory")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", parents=[common], help="run what is stale, up to and including STAGE(s)")
@@ -140,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", help="only matrix cells matching key=val[,key=val]; 'a|b' for alternatives")
     r.add_argument("--dry-run", action="store_true", help="print what would run, run nothing")
     r.add_argument("--executor", choices=["local", "slurm"], default="local")
-    r.add_argument("--workers", type=int, help="local executor: cells run side by side (default: the profile's "
+    r.add_argument("--workers", type=_positive_int, help="local executor: cells run side by side (default: the profile's "
                    "executor.local.workers, else one per visible GPU, else 1)")
     r.add_argument("--exploratory", action="store_true",
                    help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream")
@@ -165,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("inspect", parents=[common], help="write one run as a Rerun .rrd (no viewer needed)")
     i.add_argument("run", help="cell id, node label or cache-key prefix of an evaluated run")
-    i.add_argument("--episode", type=int, help="validation episode to show (default: the first)")
+    i.add_argument("--episode", type=int, metavar="N", help="validation episode to show (default: the first)")
     i.add_argument("--out", help="output .rrd (default: results/<profile>/inspect/...)")
     i.set_defaults(func=cmd_inspect)
 
@@ -180,16 +273,39 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _say(message: str, code: int) -> int:
+    """The one line a failure prints (a multi-line message is joined)."""
+    lines = [line.strip() for line in str(message).splitlines() if line.strip()]
+    print("graftbench: " + "; ".join(lines), file=sys.stderr)
+    return code
+
+
+_OS_FIXES = {errno.ENOSPC: "free space or point --store elsewhere", errno.EDQUOT: "free space or point --store elsewhere",
+             errno.EACCES: "make it writable, or point --store / --results elsewhere",
+             errno.EPERM: "make it writable, or point --store / --results elsewhere",
+             errno.EROFS: "the filesystem is read-only: point --store / --results elsewhere"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Every failure is one line on stderr and the exit code of its class (docs/errors.md);
+    argparse's own usage errors keep argparse's message and exit code 2."""
     args = build_parser().parse_args(argv)
     try:
+        args.overrides = parse_sets(getattr(args, "set", None))
         return args.func(args)
-    except FreezeViolation as exc:
-        print(f"graftbench: refused: {exc}", file=sys.stderr)
-        return 3
     except GraftbenchError as exc:
-        print(f"graftbench: error: {exc}", file=sys.stderr)
-        return 2
+        return _say(str(exc), exc.exit_code)
+    except KeyboardInterrupt:
+        return _say("interrupted (Ctrl-C); what had finished is kept; run the command again to resume", 130)
+    except BrokenPipeError:  # `graftbench status | head`: the reader left; not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as exc:
+        where = exc.filename or "a file being written"
+        if exc.filename2:
+            where = f"{where} -> {exc.filename2}"
+        fix = _OS_FIXES.get(exc.errno, "check the path and its filesystem, or point --store elsewhere")
+        return _say(f"{where}: {exc.strerror or exc} (fix: {fix})", 4)
 
 
 if __name__ == "__main__":

@@ -12,36 +12,85 @@ from pathlib import Path
 import numpy as np
 
 from .data.frame_cache import FrameCache
+from .engine.errors import ConfigError, GraftbenchError, StoreError
 from .recipe import mcap_log
+
+EXAMPLE = "backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P1"
+
+
+def _as_cell(run: str) -> dict[str, str] | None:
+    """'a=1,b=2' -> {"a": "1", "b": "2"} (any order), else None."""
+    parts = [p.partition("=") for p in run.split(",")]
+    return {k.strip(): v.strip() for k, eq, v in parts} if parts and all(eq and k for k, eq, _ in parts) else None
 
 
 def find_run(ws, run: str):
-    """A run by cell id, node label or cache-key prefix -> (evaluate node, its manifest)."""
+    """A run by cell id (axes in any order), node label or cache-key prefix -> (evaluate node, its manifest)."""
+    label = run[len("evaluate["):-1] if run.startswith("evaluate[") and run.endswith("]") else run
+    wanted = _as_cell(label)
+    rerun = f"graftbench run evaluate --only {label} --profile {ws.profile.name}"
     for node in ws.nodes["evaluate"]:
+        named = node.cell_id == label or (wanted is not None and wanted == {k: str(v) for k, v in node.cell.items()})
         ref = ws.store.read_ref(ws.profile.name, "evaluate", node.cell_id)
         if ref is None:
+            if named:
+                raise GraftbenchError(f"run {node.cell_id} of profile {ws.profile.name} has not been evaluated yet; "
+                                      f"`{rerun}` evaluates it")
             continue
-        if run in (node.cell_id, node.label) or ref["key"].startswith(run):
-            return node, ws.store.manifest(ref["key"])
-    raise SystemExit(f"no evaluated run matches {run!r} in profile {ws.profile.name} "
-                     f"(give a cell id such as 'backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P1')")
+        if named or (len(run) >= 6 and ref["key"].startswith(run)):
+            manifest = ws.store.manifest(ref["key"])
+            if manifest is None:
+                raise StoreError(str(ws.store.object_dir(ref["key"])), f"the artifact of run {node.cell_id} is gone",
+                                 f"`{rerun}` recomputes it")
+            return node, manifest
+    axes = sorted({k for n in ws.nodes["evaluate"] for k in (n.cell or {})})
+    raise ConfigError("RUN", "", f"no evaluated run matches '{run}' in profile {ws.profile.name}",
+                      f"give a cell id such as '{EXAMPLE}' (axes {', '.join(axes)}), a node label, or a cache-key "
+                      f"prefix; `graftbench status evaluate --profile {ws.profile.name}` lists them")
+
+
+def read_log(path: Path, topic: str, cell_id: str, rerun: str = "") -> list[dict]:
+    """One channel of a run's MCAP log; a missing, truncated or corrupt file is one StoreError line."""
+    fix = f"`{rerun}` recomputes it" if rerun else "re-run the evaluation of that cell"
+    if not path.is_file():
+        raise StoreError(str(path), f"the MCAP log of run {cell_id} is missing", fix)
+    try:
+        return mcap_log.read(path, topic)
+    except Exception as exc:  # noqa: BLE001 -- mcap raises struct/EOF/record errors of many kinds
+        detail = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+        raise StoreError(str(path), f"the MCAP log of run {cell_id} is truncated or corrupt ({detail})", fix) from None
 
 
 def write_rrd(ws, run: str, episode: int | None, out: Path | None) -> Path:
-    import rerun as rr
     node, manifest = find_run(ws, run)
-    folder = ws.store.out_dir(manifest["key"])
-    predictions = mcap_log.read(folder / "run.mcap", "/eval/prediction")
-    losses = mcap_log.read(folder / "run.mcap", "/train/loss")
+    key = manifest.key
+    rerun = f"graftbench run evaluate --only {node.cell_id} --profile {ws.profile.name}"
+    folder = ws.store.out_dir(key)
+    ok, detail = ws.store.verify(key)
+    if not ok:
+        raise StoreError(str(folder), f"the artifact of run {node.cell_id} fails verification: {detail}",
+                         f"`{rerun}` recomputes it")
+    predictions = read_log(folder / "run.mcap", "/eval/prediction", node.cell_id, rerun)
+    losses = read_log(folder / "run.mcap", "/train/loss", node.cell_id, rerun)
     episodes = sorted({p["episode_index"] for p in predictions})
+    if not episodes:
+        raise StoreError(str(folder / "run.mcap"), f"run {node.cell_id} logged no validation predictions",
+                         f"`{rerun}` recomputes it")
     episode = episodes[0] if episode is None else episode
     if episode not in episodes:
-        raise SystemExit(f"episode {episode} is not in this run's validation set {episodes}")
+        shown = ", ".join(map(str, episodes[:20])) + (", ..." if len(episodes) > 20 else "")
+        raise ConfigError("--episode", str(episode), f"not a validation episode of run {node.cell_id}",
+                          f"give one of {shown} (the episode_index of the dataset)")
     frames_ref = ws.store.read_ref(ws.profile.name, "frames", None)
-    images = FrameCache(ws.store.out_dir(frames_ref["key"]) / node.cell["suite"]).images
+    frames = ws.store.out_dir(frames_ref["key"]) / node.cell["suite"] if frames_ref else None
+    if frames is None or not (frames / "meta.json").is_file():
+        raise GraftbenchError(f"no frame cache of suite {node.cell['suite']} in profile {ws.profile.name}; "
+                              f"`graftbench run frames --profile {ws.profile.name}` builds it")
+    images = FrameCache(frames).images
+    import rerun as rr
     out = out or ws.results_dir / "inspect" / f"{node.cell_id.replace(',', '_').replace('=', '-')}_ep{episode}.rrd"
     out.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream("graftbench", recording_id=manifest["key"][:16])
+    rec = rr.RecordingStream("graftbench", recording_id=key[:16])
     rec.save(str(out))
     for item in losses:
         rec.set_time("step", sequence=item["step"])

@@ -25,9 +25,10 @@ PIPELINE = {
         "slow": {"entry": "toystages.slow:run", "params": ["slow"], "outputs": ["done.txt"]},
     }
 }
+# A study of its own, with axes the real one does not have: the engine must know no axis by name.
 FREEZE = {
-    "backbones": ["bb"], "suites": ["s1"], "encoders": ["e1", "e2"], "seeds": {"primary": [1, 2]},
-    "metric": {"primary": "mse"}, "protocols": {"P1": {"encoders": "pool"}},
+    "axes": {"machine": ["m1"], "dataset": ["d1"], "method": ["e1", "e2"], "trial": [1, 2]},
+    "registered_by": "design", "default": {"design": "D1"}, "protocols": {"D1": {}},
 }
 PROFILE = {
     "name": "toy",
@@ -58,7 +59,7 @@ STAGES = {
 
         def run(ctx):
             log(ctx)
-            n = int((ctx.inputs["gen"] / "n.txt").read_text())
+            n = int((ctx.input("gen") / "n.txt").read_text())
             x = ctx.cell.get("x", 1)
             (ctx.out / "value.txt").write_text(str(n * x + ctx.p("square.offset")))
         """,
@@ -67,7 +68,7 @@ STAGES = {
 
         def run(ctx):
             log(ctx)
-            vals = [int((d / "value.txt").read_text()) for d in ctx.inputs["square"].values()]
+            vals = [int((d / "value.txt").read_text()) for d in ctx.inputs_by_cell("square").values()]
             (ctx.out / "total.txt").write_text(str(sum(vals) * ctx.p("total.scale")))
             (ctx.out / "exploratory.txt").write_text(str(ctx.exploratory))
         """,
@@ -128,7 +129,7 @@ class ToyRepo:
 def toy(tmp_path: Path) -> ToyRepo:
     repo = ToyRepo(tmp_path)
     repo.set_pipeline(PIPELINE)
-    (tmp_path / "freeze.yaml").write_text(yaml.safe_dump(FREEZE))
+    (tmp_path / "freeze.yaml").write_text(yaml.safe_dump(FREEZE, sort_keys=False))
     (tmp_path / "profiles").mkdir()
     repo.set_profile(PROFILE)
     (tmp_path / "inputs").mkdir()

@@ -77,9 +77,9 @@ def test_wrong_type_read_by_a_stage(toy):
 
 def test_bad_freeze_file(toy):
     freeze = yaml.safe_load((toy.root / "freeze.yaml").read_text())
-    freeze["seedz"] = freeze.pop("seeds")
+    freeze["axez"] = freeze.pop("axes")
     (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
-    assert "freeze.yaml: seedz: unknown key" in _error(toy)
+    assert "freeze.yaml: axez: unknown key" in _error(toy)
 
 
 def test_invalid_yaml_names_the_line(toy):
@@ -106,7 +106,24 @@ def test_frozen_constant_deviation_must_be_declared(toy):
     prof["freeze_overrides"] = {"scale": "testing"}
     toy.set_profile(prof)
     assert toy.cli("status").returncode == 0
-    assert toy.ws().deviations == [{"constant": "scale", "frozen": 1, "profile": 5, "reason": "testing"}]
+    assert toy.ws().deviations == [{"constant": "scale", "frozen": 1, "profile": 5, "profile_key": "total.scale",
+                                    "reason": "testing", "exploratory": False}]
+
+
+def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
+    freeze = yaml.safe_load((toy.root / "freeze.yaml").read_text())
+    freeze["protocol_constants"] = {"scale": 1}
+    freeze["bindings"] = {"scale": "total.scale"}
+    (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
+    from graftbench.engine.runner import Workspace
+    ws = Workspace(toy.root, "toy", toy.store, overrides=[("total.scale", 5)])
+    assert ws.deviations[0]["exploratory"] is True and ws.profile.get("total.scale") == 5
+    report = ws.run(["total"])
+    assert not report.failed
+    total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
+    gen = ws.store.manifest(ws.store.read_ref("toy", "gen", None)["key"])
+    assert total.exploratory is True and gen.exploratory is False
+    assert (ws.store.out_dir(total.key) / "total.txt").read_text() == str(5 * (11 + 22 + 33))
 
 
 @pytest.mark.parametrize("profile", ["smoke", "paper"])

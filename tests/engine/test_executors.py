@@ -13,7 +13,7 @@ def test_local_workers_run_cells_in_other_processes_with_the_same_results(toy):
             log(ctx)
             with open(ctx.root / "pids.log", "a") as f:
                 f.write(f"{ctx.cell_id} {os.getpid()}\\n")
-            n = int((ctx.inputs["gen"] / "n.txt").read_text())
+            n = int((ctx.input("gen") / "n.txt").read_text())
             (ctx.out / "value.txt").write_text(str(n * ctx.cell["x"] + ctx.p("square.offset")))
         """)
     ws = toy.ws()
@@ -35,7 +35,7 @@ def test_a_failing_worker_cell_is_reported_by_name_and_the_others_finish(toy):
         def run(ctx):
             if ctx.cell["x"] == 2:
                 raise RuntimeError("cell x=2 always fails")
-            n = int((ctx.inputs["gen"] / "n.txt").read_text())
+            n = int((ctx.input("gen") / "n.txt").read_text())
             (ctx.out / "value.txt").write_text(str(n * ctx.cell["x"]))
         """)
     report = toy.ws().run(["square"], workers=2)

@@ -38,47 +38,63 @@ def _study_toy(toy, block):
 
 
 def test_cell_outside_freeze_is_refused(toy):
-    _study_toy(toy, {"protocol": "P1", "encoder": ["e1", "e3"]})
+    _study_toy(toy, {"design": "D1", "method": ["e1", "e3"]})
     proc = toy.cli("run", "total")
     assert proc.returncode == 3
-    assert "encoder=e3 is not pre-registered" in proc.stderr and "--exploratory" in proc.stderr
+    assert "method=e3 is not pre-registered" in proc.stderr and "--exploratory" in proc.stderr
     assert toy.executions() == []
 
 
 def test_exploratory_cells_are_labelled_downstream(toy):
-    _study_toy(toy, {"protocol": "P1", "encoder": ["e1", "e3"], "seed": [1]})
+    _study_toy(toy, {"design": "D1", "method": ["e1", "e3"], "trial": [1]})
     ws = toy.ws(exploratory=True)
     report = ws.run(["total"])
     assert not report.failed
     flags = {n.cell_id: n.exploratory for n in ws.nodes["square"]}
-    assert flags == {"backbone=bb,suite=s1,encoder=e1,seed=1,protocol=P1": False,
-                     "backbone=bb,suite=s1,encoder=e3,seed=1,protocol=P1": True}
+    assert flags == {"machine=m1,dataset=d1,method=e1,trial=1,design=D1": False,
+                     "machine=m1,dataset=d1,method=e3,trial=1,design=D1": True}
     total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
-    assert total["exploratory"] is True
-    assert (ws.store.out_dir(total["key"]) / "exploratory.txt").read_text() == "True"
-    ok_cell = ws.store.manifest(ws.store.read_ref("toy", "square", "backbone=bb,suite=s1,encoder=e1,seed=1,protocol=P1")["key"])
-    assert ok_cell["exploratory"] is False
+    assert total.exploratory is True
+    assert (ws.store.out_dir(total.key) / "exploratory.txt").read_text() == "True"
+    ok_cell = ws.store.manifest(ws.store.read_ref("toy", "square", "machine=m1,dataset=d1,method=e1,trial=1,design=D1")["key"])
+    assert ok_cell.exploratory is False
 
 
-def test_protocol_defaults_follow_the_freeze_list(tmp_path):
+def test_registered_defaults_and_additions_follow_the_freeze_list(tmp_path):
     freeze = tmp_path / "freeze.yaml"
     freeze.write_text("""
-backbones: [b1, b2]
-suites: [s]
-encoders: [e1, e2, e3]
-seeds: {primary: [42, 43], robustness: {seeds: [44], encoders: [e1], protocols: [P1]}}
-metric: {primary: mse}
-protocols: {P1: {encoders: pool}, ctl: {encoders: [e1], seeds: [42], backbones: [b1]}}
+axes: {site: [b1, b2], task: [s], model: [e1, e2, e3], rep: [42, 43]}
+registered_by: arm
+default: {arm: A}
+protocols: {A: {}, ctl: {model: [e1], rep: [42], site: [b1]}}
+additions:
+  - {axis: rep, values: [44], where: {model: [e1], arm: [A]}, added_after_freeze: true}
 """)
     f = load_freeze(freeze)
-    cells = [c for c, _ in expand([{"protocol": "P1"}], f, "p.yaml", "m", False)]
-    assert len(cells) == 2 * (3 + 2 + 2)  # e1 gains the robustness seed, e2/e3 do not
-    assert {c["seed"] for c in cells if c["encoder"] == "e1"} == {42, 43, 44}
-    ctl = [c for c, _ in expand([{"protocol": "ctl"}], f, "p.yaml", "m", False)]
-    assert ctl == [{"backbone": "b1", "suite": "s", "encoder": "e1", "seed": 42, "protocol": "ctl"}]
+    cells = [c for c, _ in expand([{"arm": "A"}], f, "p.yaml", "m", False)]
+    assert len(cells) == 2 * (3 + 2 + 2)  # e1 gains the added rep, e2/e3 do not
+    assert {c["rep"] for c in cells if c["model"] == "e1"} == {42, 43, 44}
+    ctl = [c for c, _ in expand([{"arm": "ctl"}], f, "p.yaml", "m", False)]
+    assert ctl == [{"site": "b1", "task": "s", "model": "e1", "rep": 42, "arm": "ctl"}]
     with pytest.raises(FreezeViolation):
-        expand([{"protocol": "ctl", "seed": 43}], f, "p.yaml", "m", False)
-    assert expand([{"protocol": "ctl", "seed": 43}], f, "p.yaml", "m", True)[0][1] is True
+        expand([{"arm": "ctl", "rep": 43}], f, "p.yaml", "m", False)
+    assert expand([{"arm": "ctl", "rep": 43}], f, "p.yaml", "m", True)[0][1] is True
+    with pytest.raises(FreezeViolation):  # the added value outside its `where`
+        expand([{"arm": "A", "model": "e2", "rep": 44}], f, "p.yaml", "m", False)
+
+
+def test_an_addition_may_only_depend_on_earlier_axes(tmp_path):
+    from graftbench.engine.errors import ConfigError
+    freeze = tmp_path / "freeze.yaml"
+    freeze.write_text("""
+axes: {rep: [1], model: [e1]}
+registered_by: arm
+default: {arm: A}
+protocols: {A: {}}
+additions: [{axis: rep, values: [2], where: {model: [e1]}}]
+""")
+    with pytest.raises(ConfigError, match="additions\\[0\\].where.model"):
+        load_freeze(freeze)
 
 
 def test_the_study_matrix_has_the_papers_70_runs():

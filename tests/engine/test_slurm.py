@@ -17,7 +17,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
             log(ctx)
             if ctx.cell["x"] == 2:
                 raise RuntimeError("cell x=2 always fails")
-            n = int((ctx.inputs["gen"] / "n.txt").read_text())
+            n = int((ctx.input("gen") / "n.txt").read_text())
             (ctx.out / "value.txt").write_text(str(n * ctx.cell["x"]))
         """)
     report = toy.ws().run(["square"], executor="slurm")

@@ -118,11 +118,25 @@ def test_manifest_records_provenance(toy, what):
     ws.run(["total"])
     m = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
     if what == "manifest":
-        assert set(m["components"]) == {"stage", "cell", "params", "files", "code", "inputs", "freeze", "exploratory"}
-        assert set(m["components"]["inputs"]["square"]) == {"x=1", "x=2", "x=3"}
-        assert m["outputs"].keys() == {"total.txt", "exploratory.txt"}
+        assert m.format == 2
+        assert set(m.components) == {"stage", "cell", "params", "files", "code", "inputs", "freeze", "exploratory"}
+        assert set(m.components["inputs"]["square"]) == {"x=1", "x=2", "x=3"}
+        assert m.outputs.keys() == {"total.txt", "exploratory.txt"}
     else:
-        assert m["freeze_digest"] == ws.freeze_digest and m["profile"] == "toy"
-        assert set(m["libraries"]) >= {"torch", "lerobot", "timm", "transformers"}
-        assert {"commit", "describe", "dirty"} <= set(m["git"])
-        assert m["started"] <= m["ended"] and m["host"]["hostname"]
+        assert m.freeze_digest == ws.freeze_digest and m.profile == "toy"
+        assert "python" in m.environment
+        assert {"commit", "describe", "dirty"} <= set(m.git)
+        ex = m.execution
+        assert ex["started"] <= ex["ended"] and ex["host"]["hostname"] and ex["wall_s"] >= 0 and ex["peak_rss_mb"] > 0
+
+
+def test_a_store_of_another_manifest_format_is_one_clear_error(toy):
+    ws = toy.ws()
+    ws.run(["gen"])
+    path = ws.store.object_dir(ws.store.read_ref("toy", "gen", None)["key"]) / "manifest.json"
+    data = json.loads(path.read_text())
+    data["format"] = 1
+    path.write_text(json.dumps(data))
+    proc = toy.cli("status")
+    assert proc.returncode == 4 and "written by manifest format 1; this graftbench reads format 2" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -1,8 +1,9 @@
 """Backbones: one folder per released policy (configuration / modeling), and a registry.
 
-`build(backbone, variant, graft, features, stats)` returns a `Built` policy with its lerobot
-pre/post-processors. Adding a backbone: a folder with an `Adapter`, a policy subclass and a
-`build` function, registered here; nothing else changes.
+`build(backbone, variant, graft, features, norm_stats)` returns a `Built` policy with its lerobot
+pre/post-processors. Adding a backbone: a folder with an `Adapter`, a policy subclass, a `build`
+function and its `LOCAL_VARIANTS` (the random-weight variants it generates), registered here;
+nothing else changes.
 """
 from __future__ import annotations
 
@@ -17,12 +18,17 @@ def backbone_module(name: str):
     return importlib.import_module(BACKBONES[name])
 
 
+def is_local_variant(name: str, variant: str | None) -> bool:
+    """True for a locally generated, random-weight variant (`tiny`, ...), not a released checkpoint."""
+    return variant in backbone_module(name).LOCAL_VARIANTS
+
+
 BACKBONE_INIT_SEED = 0
 
 
-def build(name: str, variant: str, graft, features, stats=None, device: str = "cpu"):
+def build(name: str, variant: str, graft, features, norm_stats=None, device: str = "cpu"):
     """The policy with its graft. Random-weight variants are drawn from a fixed seed, so every
     cell of the study grafts onto the same frozen backbone (as with a released checkpoint)."""
     import torch
     torch.manual_seed(BACKBONE_INIT_SEED)
-    return backbone_module(name).build(variant, graft, features, stats, device)
+    return backbone_module(name).build(variant, graft, features, norm_stats, device)

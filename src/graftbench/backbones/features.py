@@ -1,9 +1,11 @@
-"""Dataset features and statistics in the form lerobot's policy configs and processors take."""
+"""Dataset features and normalisation statistics in the form lerobot's policy configs and processors take."""
 from __future__ import annotations
 
 import dataclasses
 
 import torch
+
+from ..data import keys
 
 
 @dataclasses.dataclass(frozen=True)
@@ -17,13 +19,13 @@ class Features:
     def policy_features(self):
         from lerobot.configs import FeatureType, PolicyFeature
         inputs = {cam: PolicyFeature(FeatureType.VISUAL, (3, self.image_size, self.image_size)) for cam in self.cameras}
-        inputs["observation.state"] = PolicyFeature(FeatureType.STATE, (self.state_dim,))
-        return inputs, {"action": PolicyFeature(FeatureType.ACTION, (self.action_dim,))}
+        inputs[keys.OBS_STATE] = PolicyFeature(FeatureType.STATE, (self.state_dim,))
+        return inputs, {keys.ACTION: PolicyFeature(FeatureType.ACTION, (self.action_dim,))}
 
 
-def stats_tensors(stats: dict | None) -> dict | None:
-    """split-stage statistics JSON ({key: {mean: [...], ...}}) -> {key: {stat: tensor}}."""
-    if stats is None:
+def norm_stats_tensors(norm_stats: dict | None) -> dict | None:
+    """split-stage normalisation statistics JSON ({key: {mean: [...], ...}}) -> {key: {stat: tensor}}."""
+    if norm_stats is None:
         return None
     return {key: {k: torch.tensor(v, dtype=torch.float32) for k, v in s.items() if isinstance(v, list)}
-            for key, s in stats.items() if isinstance(s, dict)}
+            for key, s in norm_stats.items() if isinstance(s, dict)}

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import lerobot_io
+from . import keys, lerobot_io
 from .split import chunk_indices
 
 RESIZE_RULE = "torch.nn.functional.interpolate(mode='bilinear', align_corners=False, antialias=False), rounded to uint8"
@@ -38,12 +38,12 @@ def resize_uint8(images: np.ndarray, size: int) -> np.ndarray:
 def build(dataset_root: Path, repo_id: str, cameras: list[str], size: int, out: Path, progress=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     cols = lerobot_io.read_columns(dataset_root)
-    n = len(cols["index"])
-    if not np.array_equal(cols["index"], np.arange(n)):
+    n = len(cols[keys.INDEX])
+    if not np.array_equal(cols[keys.INDEX], np.arange(n)):
         raise lerobot_io.DatasetFormatError(f"{dataset_root}: frame index is not 0..{n - 1}; cannot cache by row")
-    np.save(out / "action.npy", cols["action"].astype(np.float32))
-    np.save(out / "state.npy", cols["observation.state"].astype(np.float32))
-    for c in ("episode_index", "frame_index", "task_index"):
+    np.save(out / "action.npy", cols[keys.ACTION].astype(np.float32))
+    np.save(out / "state.npy", cols[keys.OBS_STATE].astype(np.float32))
+    for c in (keys.EPISODE_INDEX, keys.FRAME_INDEX, keys.TASK_INDEX):
         np.save(out / f"{c}.npy", cols[c].astype(np.int64))
     for cam in cameras:
         arr = np.lib.format.open_memmap(out / f"{cam}.npy", mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
@@ -71,7 +71,7 @@ class FrameCache:
         self.state = np.load(self.folder / "state.npy")
         self.episode_index = np.load(self.folder / "episode_index.npy")
         self.task_index = np.load(self.folder / "task_index.npy")
-        self.episodes = {e["episode_index"]: e for e in json.loads((self.folder / "episodes.json").read_text())}
+        self.episodes = {e[keys.EPISODE_INDEX]: e for e in json.loads((self.folder / "episodes.json").read_text())}
         self.tasks = {int(k): v for k, v in self.meta["tasks"].items()}
 
 
@@ -93,11 +93,11 @@ class WindowDataset:
         item = {cam: torch.from_numpy(np.array(arr[t])).permute(2, 0, 1).float().div_(255)
                 for cam, arr in c.images.items()}
         item.update({
-            "observation.state": torch.from_numpy(c.state[t].copy()),
-            "action": torch.from_numpy(c.action[idx]),
-            "action_is_pad": torch.from_numpy(pad),
-            "episode_index": torch.tensor(ep["episode_index"]),
-            "index": torch.tensor(t),
-            "task": c.tasks[int(c.task_index[t])],
+            keys.OBS_STATE: torch.from_numpy(c.state[t].copy()),
+            keys.ACTION: torch.from_numpy(c.action[idx]),
+            keys.ACTION_IS_PAD: torch.from_numpy(pad),
+            keys.EPISODE_INDEX: torch.tensor(ep[keys.EPISODE_INDEX]),
+            keys.INDEX: torch.tensor(t),
+            keys.TASK: c.tasks[int(c.task_index[t])],
         })
         return item

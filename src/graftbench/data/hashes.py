@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..atomic import write_text_atomic
 from ..engine.errors import GraftbenchError
 from ..engine.hashing import sha256_file
 
@@ -35,9 +36,8 @@ def write_manifest(root: Path, out: Path | None = None, name: str | None = None,
         raise DataIntegrityError(f"{root}: not a folder")
     name = name or root.name
     out = out or Path("data_hashes") / f"{name}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
     doc = {"name": name, **(extra or {}), "files": scan(root)}
-    out.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    write_text_atomic(out, json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return out
 
 

@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.errors import ConfigError, GraftbenchError
+from . import keys
 
-LOW_DIM = ("observation.state", "action", "episode_index", "frame_index", "index", "task_index", "timestamp")
+LOW_DIM = (keys.OBS_STATE, keys.ACTION, keys.EPISODE_INDEX, keys.FRAME_INDEX, keys.INDEX, keys.TASK_INDEX,
+           keys.TIMESTAMP)
 CODEBASE = "v3.0"
 
 
@@ -48,7 +50,7 @@ def check_features(root: Path, expected: dict, profile_path, field: str) -> dict
                               "use the dataset's camera keys, or fetch the right dataset")
         if feats[cam]["dtype"] not in ("image", "video"):
             raise ConfigError(profile_path, f"{field}.cameras", f"'{cam}' in {root} is {feats[cam]['dtype']}, not an image")
-    for key, dim_field in (("observation.state", "state_dim"), ("action", "action_dim")):
+    for key, dim_field in ((keys.OBS_STATE, "state_dim"), (keys.ACTION, "action_dim")):
         if key not in feats:
             raise ConfigError(profile_path, field, f"dataset {root} has no feature '{key}'")
         dim = int(np.prod(feats[key]["shape"]))
@@ -68,9 +70,9 @@ def episodes(root: Path, repo_id: str) -> list[dict]:
     meta = LeRobotDatasetMetadata(repo_id, root=root)
     eps = meta.episodes
     out = []
-    for e, a, b in zip(eps["episode_index"], eps["dataset_from_index"], eps["dataset_to_index"]):
-        out.append({"episode_index": int(e), "from": int(a), "to": int(b), "length": int(b) - int(a)})
-    return sorted(out, key=lambda r: r["episode_index"])
+    for e, a, b in zip(eps[keys.EPISODE_INDEX], eps["dataset_from_index"], eps["dataset_to_index"]):
+        out.append({keys.EPISODE_INDEX: int(e), "from": int(a), "to": int(b), "length": int(b) - int(a)})
+    return sorted(out, key=lambda r: r[keys.EPISODE_INDEX])
 
 
 def _data_files(root: Path) -> list[Path]:
@@ -100,7 +102,7 @@ def read_columns(root: Path, columns: tuple[str, ...] = LOW_DIM) -> dict[str, np
         for c in columns:
             parts[c].append(_to_numpy(table.column(c)))
     out = {c: np.concatenate(v) for c, v in parts.items()}
-    order = np.argsort(out["index"], kind="stable")
+    order = np.argsort(out[keys.INDEX], kind="stable")
     return {c: v[order] for c, v in out.items()}
 
 
@@ -110,8 +112,8 @@ def iter_images(root: Path, camera: str, batch: int = 256):
     from PIL import Image
     for f in _data_files(root):
         pf = pq.ParquetFile(f)
-        for rb in pf.iter_batches(batch_size=batch, columns=[camera, "index"]):
-            idx = rb.column("index").to_numpy()
+        for rb in pf.iter_batches(batch_size=batch, columns=[camera, keys.INDEX]):
+            idx = rb.column(keys.INDEX).to_numpy()
             structs = rb.column(camera).to_pylist()
             imgs = [np.asarray(Image.open(io.BytesIO(s["bytes"])).convert("RGB")) for s in structs]
             yield idx, np.stack(imgs)
@@ -121,7 +123,7 @@ def tasks(root: Path) -> dict[int, str]:
     import pyarrow.parquet as pq
     path = Path(root) / "meta" / "tasks.parquet"
     table = pq.read_table(path).to_pandas()
-    if "task_index" in table.columns:
-        names = table.index if "task" not in table.columns else table["task"]
-        return {int(i): str(t) for i, t in zip(table["task_index"], names)}
+    if keys.TASK_INDEX in table.columns:
+        names = table.index if keys.TASK not in table.columns else table[keys.TASK]
+        return {int(i): str(t) for i, t in zip(table[keys.TASK_INDEX], names)}
     raise DatasetFormatError(f"{path}: no task_index column")

@@ -47,8 +47,8 @@ def chunk_indices(start: int, episode_end: int, chunk: int) -> tuple[np.ndarray,
     return np.minimum(idx, episode_end - 1), pad
 
 
-def stats(values: np.ndarray, episode_of_frame: np.ndarray) -> dict:
-    """Per-dimension statistics of training frames.
+def norm_stats(values: np.ndarray, episode_of_frame: np.ndarray) -> dict:
+    """Per-dimension normalisation statistics of training frames (what the policy's normaliser reads).
 
     q01/q99 are true quantiles of all training frames (numpy 'linear'). lerobot's stored global
     quantiles are count-weighted averages of per-episode quantiles, which is not a quantile of

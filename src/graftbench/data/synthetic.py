@@ -34,8 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import keys
+
 STATE_DIM, ACTION_DIM, FPS = 8, 7, 10
-CAMERAS = ("observation.images.image", "observation.images.wrist_image")
+CAMERAS = keys.LIBERO_CAMERAS
 COLOURS = {"red": (220, 40, 40), "green": (40, 200, 60), "blue": (50, 70, 230), "yellow": (230, 210, 40)}
 OBJECT_CLASSES = ("red", "green", "blue", "yellow")
 REACH_GAIN = 3.0
@@ -47,10 +49,10 @@ def features(image_size: int) -> dict:
     img = {"dtype": "image", "shape": (image_size, image_size, 3), "names": ["height", "width", "channel"]}
     return {
         CAMERAS[0]: img, CAMERAS[1]: dict(img),
-        "observation.state": {"dtype": "float32", "shape": (STATE_DIM,),
-                              "names": ["eef_x", "eef_y", "eef_z", "rx", "ry", "rz", "gripper_l", "gripper_r"]},
-        "action": {"dtype": "float32", "shape": (ACTION_DIM,),
-                   "names": ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]},
+        keys.OBS_STATE: {"dtype": "float32", "shape": (STATE_DIM,),
+                         "names": ["eef_x", "eef_y", "eef_z", "rx", "ry", "rz", "gripper_l", "gripper_r"]},
+        keys.ACTION: {"dtype": "float32", "shape": (ACTION_DIM,),
+                      "names": ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]},
     }
 
 
@@ -158,10 +160,10 @@ def generate(name: str, root: str, episodes: int, length_range: tuple[int, int],
         e = GENERATORS[name](rng, length, image_size)
         for t in range(length):
             ds.add_frame({CAMERAS[0]: e["main"][t], CAMERAS[1]: e["wrist"][t],
-                          "observation.state": e["state"][t].astype(np.float32),
-                          "action": e["action"][t].astype(np.float32), "task": TASKS[name]})
+                          keys.OBS_STATE: e["state"][t].astype(np.float32),
+                          keys.ACTION: e["action"][t].astype(np.float32), keys.TASK: TASKS[name]})
         ds.save_episode()
-        truths.append({"episode_index": ep, "length": length, **e["truth"]})
+        truths.append({keys.EPISODE_INDEX: ep, "length": length, **e["truth"]})
     ds.finalize()
     return truths
 

@@ -4,8 +4,11 @@ Every problem is a ConfigError naming the file and the field, raised before anyt
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
+import importlib
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,12 +28,24 @@ STAGE_FIELDS = {
     "collect": list,       # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
     "planned": bool,       # declared but not implemented yet: the run stops before it
 }
+PIPELINE_FIELDS = {
+    "version": int,
+    "stages": dict,
+    "settings": dict,          # dotted profile key -> {may_change_bits: bool}: recorded, never in a key
+    "stamp_libraries": list,   # distributions whose versions every manifest records
+    "profile_schema": str,     # "package.module:Class", the typed dataclass every profile must match
+}
 PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
 FREEZE_FIELDS = {
-    "study": str, "frozen_at": str, "backbones": list, "suites": list, "encoders": list, "seeds": dict,
-    "metric": dict, "protocols": dict, "protocol_constants": dict, "bindings": dict,
+    "study": dict,             # the study's own vocabulary: passed to the stages, not read by the engine
+    "axes": dict,              # axis -> pre-registered values, in cell-id order
+    "registered_by": str,      # the axis whose value (a key of `protocols`) restricts the others
+    "default": dict,           # the registering axis' value of a cell that names none
+    "protocols": dict,         # value of the registering axis -> {axis: allowed values}
+    "additions": list,         # values registered after the freeze, for the cells matching `where`
+    "protocol_constants": dict,
+    "bindings": dict,          # constant -> the profile key it fixes
 }
-FREEZE_AXES = ("backbone", "suite", "encoder", "seed", "protocol")
 _PLACEHOLDER = re.compile(r"\{(\w+)\}")
 
 
@@ -101,6 +116,9 @@ class StageSpec:
 class Pipeline:
     path: Path
     stages: dict[str, StageSpec]
+    settings: dict[str, dict] = dataclasses.field(default_factory=dict)
+    stamp_libraries: tuple[str, ...] = ()
+    profile_schema: str | None = None
 
     def order(self) -> list[str]:
         """Stages in dependency order (declaration order breaks ties). Cycles are rejected at load."""
@@ -142,9 +160,15 @@ class Pipeline:
 
 def load_pipeline(path: Path) -> Pipeline:
     data = _load_yaml(path)
-    unknown = set(data) - {"stages", "version"}
-    if unknown:
-        raise ConfigError(path, sorted(unknown)[0], "unknown top-level key", "only 'stages' and 'version' are read")
+    for key, value in data.items():
+        if key not in PIPELINE_FIELDS:
+            raise ConfigError(path, key, "unknown top-level key", f"known keys: {sorted(PIPELINE_FIELDS)}")
+        _check_type(path, key, value, PIPELINE_FIELDS[key])
+    settings = {}
+    for key, spec in (data.get("settings") or {}).items():
+        if not isinstance(spec, dict) or set(spec) - {"may_change_bits", "why"}:
+            raise ConfigError(path, f"settings.{key}", "must be a mapping with may_change_bits (true/false) and why")
+        settings[key] = spec
     raw = data.get("stages")
     if not isinstance(raw, dict) or not raw:
         raise ConfigError(path, "stages", "must be a non-empty mapping of stage name -> spec")
@@ -170,7 +194,9 @@ def load_pipeline(path: Path) -> Pipeline:
             if up not in stages:
                 raise ConfigError(path, f"stages.{name}.needs", f"unknown stage '{up}'", f"stages are {sorted(stages)}")
     _reject_cycles(path, stages)
-    return Pipeline(path=path, stages=stages)
+    return Pipeline(path=path, stages=stages, settings=settings,
+                    stamp_libraries=tuple(data.get("stamp_libraries") or ()),
+                    profile_schema=data.get("profile_schema"))
 
 
 def _reject_cycles(path: Path, stages: dict[str, StageSpec]) -> None:
@@ -197,13 +223,33 @@ class Profile:
     path: Path
     name: str
     data: dict
+    overrides: dict = dataclasses.field(default_factory=dict)  # dotted key -> value given by --set
 
     def get(self, dotted: str, field: str = "") -> Any:
         return get_path(self.data, dotted, self.path, field)
 
 
-def load_profile(path: Path, pipeline: Pipeline) -> Profile:
-    data = _load_yaml(path)
+def apply_overrides(data: dict, overrides: list[tuple[str, Any]] | None) -> dict:
+    """A copy of a profile with `--set key=value` applied (the schema checks the result)."""
+    data = copy.deepcopy(data)
+    for dotted, value in overrides or ():
+        node = data
+        parts = dotted.split(".")
+        for i, part in enumerate(parts[:-1]):
+            if not isinstance(node.get(part), dict):
+                raise ConfigError("--set", dotted, f"'{'.'.join(parts[:i + 1])}' is not a mapping of the profile",
+                                  "give the dotted key of a profile value, e.g. --set train.steps=500")
+            node = node[part]
+        node[parts[-1]] = value
+    return data
+
+
+def load_profile(path: Path, pipeline: Pipeline, overrides: list[tuple[str, Any]] | None = None,
+                 roots: list[Path] | None = None) -> Profile:
+    data = apply_overrides(_load_yaml(path), overrides)
+    if pipeline.profile_schema:
+        from .schema import validate
+        validate(data, _import_object(pipeline.profile_schema, roots or [], pipeline.path, "profile_schema"), path)
     for key, expected in PROFILE_ENGINE_KEYS.items():
         if key in data:
             _check_type(path, key, data[key], expected)
@@ -220,43 +266,70 @@ def load_profile(path: Path, pipeline: Pipeline) -> Profile:
             blocks = get_path(data, f"matrix.{st.matrix}", path, f"matrix.{st.matrix} (stage '{name}')")
             if not isinstance(blocks, list) or not all(isinstance(b, dict) for b in blocks):
                 raise ConfigError(path, f"matrix.{st.matrix}", "must be a list of mappings (axis -> values)")
-    return Profile(path=path, name=str(data.get("name", path.stem)), data=data)
+    for key in pipeline.settings:
+        if not has_path(data, key):
+            raise ConfigError(pipeline.path, f"settings.{key}", f"not a key of profile {path.name}")
+    return Profile(path=path, name=str(data.get("name", path.stem)), data=data, overrides=dict(overrides or ()))
+
+
+def _import_object(entry: str, roots: list[Path], file: Path, field: str):
+    """`package.module:name` imported with the repository's own folders first on sys.path."""
+    module, _, name = entry.partition(":")
+    for root in reversed(roots):
+        if str(root) not in sys.path:
+            sys.path.insert(0, str(root))
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(file, field, f"cannot load '{entry}': {exc}", "give 'package.module:name'") from None
 
 
 @dataclasses.dataclass
 class Freeze:
+    """The pre-registration, read generically: axes and their values, the registering axis (whose
+    value restricts the others), its default, and values added after the freeze for some cells."""
     path: Path
     data: dict
 
-    def allowed(self, protocol: str, axis: str, encoder: str | None = None) -> list:
-        """Pre-registered values of one axis for one protocol (the seed rule depends on the encoder)."""
-        proto = self.data["protocols"][protocol] or {}
-        restricted = proto.get(axis + "s")  # protocols restrict by the plural key: encoders, seeds...
-        if restricted is not None:
-            return list(self.data["encoders"]) if restricted == "pool" else list(restricted)
-        if axis == "encoder":
-            return list(self.data["encoders"])
-        if axis == "seed":
-            seeds = list(self.data["seeds"]["primary"])
-            rob = self.data["seeds"].get("robustness") or {}
-            if encoder is None or encoder in rob.get("encoders", []):
-                if protocol in rob.get("protocols", [protocol]):
-                    seeds += [s for s in rob.get("seeds", []) if s not in seeds]
-            return seeds
-        return list(self.data[axis + "s"])
+    @property
+    def registered_by(self) -> str:
+        return self.data["registered_by"]
+
+    @property
+    def axes(self) -> list[str]:
+        """Every study axis, in cell-id order: the declared axes, then the registering axis."""
+        return [*self.data["axes"], self.registered_by]
+
+    def registered_values(self) -> list:
+        return list(self.data["protocols"])
+
+    def allowed(self, cell: dict, axis: str) -> list:
+        """Pre-registered values of `axis` for a cell whose earlier axes are set (additions may
+        depend on them: the robustness seed only for the encoders it was added for)."""
+        if axis == self.registered_by:
+            return self.registered_values()
+        value = cell.get(self.registered_by, self.data["default"][self.registered_by])
+        restriction = (self.data["protocols"].get(value) or {}).get(axis)
+        allowed = list(self.data["axes"][axis] if restriction is None else restriction)
+        for add in self.data.get("additions") or []:
+            if add["axis"] == axis and all(cell.get(a, self.data["default"].get(a)) in vals
+                                           for a, vals in add.get("where", {}).items()):
+                allowed += [v for v in add["values"] if v not in allowed]
+        return allowed
 
     def violation(self, cell: dict) -> str | None:
         """Why a cell is outside the freeze list, or None if it is pre-registered."""
-        if not any(a in cell for a in FREEZE_AXES):
-            return None  # not a study cell (e.g. an engine test matrix)
-        protocol = cell.get("protocol", "P1")
-        if protocol not in self.data["protocols"]:
-            return f"protocol '{protocol}' is not pre-registered ({sorted(self.data['protocols'])})"
-        for axis in ("backbone", "suite", "encoder", "seed"):
+        if not any(a in cell for a in self.axes):
+            return None  # not a study cell (e.g. a cache keyed by other axes)
+        reg = self.registered_by
+        value = cell.get(reg, self.data["default"][reg])
+        if value not in self.data["protocols"]:
+            return f"{reg} '{value}' is not pre-registered ({sorted(self.data['protocols'])})"
+        for axis in self.data["axes"]:
             if axis in cell:
-                allowed = self.allowed(protocol, axis, cell.get("encoder"))
+                allowed = self.allowed(cell, axis)
                 if cell[axis] not in allowed:
-                    return f"{axis}={cell[axis]} is not pre-registered for protocol {protocol} (allowed: {allowed})"
+                    return f"{axis}={cell[axis]} is not pre-registered for {reg} {value} (allowed: {allowed})"
         return None
 
 
@@ -266,14 +339,27 @@ def load_freeze(path: Path) -> Freeze:
         if key not in FREEZE_FIELDS:
             raise ConfigError(path, key, "unknown key", f"known keys: {sorted(FREEZE_FIELDS)}")
         _check_type(path, key, value, FREEZE_FIELDS[key])
-    for key in ("backbones", "suites", "encoders", "seeds", "metric", "protocols"):
+    for key in ("axes", "registered_by", "default", "protocols"):
         if key not in data:
-            raise ConfigError(path, key, "missing", "the pre-registration must list it")
-    if "primary" not in data["seeds"]:
-        raise ConfigError(path, "seeds.primary", "missing")
+            raise ConfigError(path, key, "missing", "the pre-registration must declare it")
+    reg, axes = data["registered_by"], list(data["axes"])
+    if data["default"].get(reg) not in data["protocols"]:
+        raise ConfigError(path, f"default.{reg}", f"{data['default'].get(reg)!r} is not one of protocols")
     for name, proto in data["protocols"].items():
         if proto is not None and not isinstance(proto, dict):
-            raise ConfigError(path, f"protocols.{name}", "must be a mapping of axis restrictions or empty")
+            raise ConfigError(path, f"protocols.{name}", "must be a mapping of axis -> allowed values, or {}")
+        for axis in proto or {}:
+            if axis not in axes:
+                raise ConfigError(path, f"protocols.{name}.{axis}", "not an axis", f"axes are {axes}")
+    order = [reg, *axes]  # the registering axis is fixed first, then the axes in order
+    for i, add in enumerate(data.get("additions") or []):
+        where = f"additions[{i}]"
+        if not isinstance(add, dict) or add.get("axis") not in axes or not isinstance(add.get("values"), list):
+            raise ConfigError(path, where, "needs axis (one of axes) and values (a list)")
+        for a in add.get("where", {}):
+            if a not in order or order.index(a) >= order.index(add["axis"]):
+                raise ConfigError(path, f"{where}.where.{a}", f"must be an axis that comes before '{add['axis']}'",
+                                  f"order: {order}")
     return Freeze(path=path, data=data)
 
 
@@ -290,11 +376,19 @@ def check_bindings(freeze: Freeze, profile: Profile) -> list[dict]:
         actual = profile.get(profile_key, f"{profile_key} (bound to freeze constant {const})")
         if actual == frozen:
             continue
+        overridden = [k for k in profile.overrides if k == profile_key or profile_key.startswith(k + ".")
+                      or k.startswith(profile_key + ".")]
+        if const not in overrides and overridden:
+            # an undeclared deviation given on the command line: allowed, labelled exploratory
+            deviations.append({"constant": const, "frozen": frozen, "profile": actual, "profile_key": profile_key,
+                               "reason": f"--set {overridden[0]} (undeclared)", "exploratory": True})
+            continue
         if const not in overrides:
             raise ConfigError(profile.path, profile_key,
                               f"{actual!r} differs from the frozen {const}={frozen!r} in {freeze.path.name}",
                               f"use the frozen value, or declare 'freeze_overrides: {{{const}: <reason>}}'")
-        deviations.append({"constant": const, "frozen": frozen, "profile": actual, "reason": overrides[const]})
+        deviations.append({"constant": const, "frozen": frozen, "profile": actual, "profile_key": profile_key,
+                           "reason": overrides[const], "exploratory": False})
     for const in overrides:
         if const not in (freeze.data.get("bindings") or {}):
             raise ConfigError(profile.path, f"freeze_overrides.{const}", "not a bound freeze constant",

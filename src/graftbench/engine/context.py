@@ -41,6 +41,7 @@ class StageContext:
     exploratory: bool
     freeze: dict                   # freeze.yaml as read (its `study` block is the study's vocabulary)
     key: str                       # this node's cache key (for messages; outputs must not depend on it)
+    store_root: Path               # the artifact store (e.g. for rejected downloads kept for inspection)
     scratch: Path | None = None    # survives a killed attempt (checkpoints); deleted once published
     notes: dict[str, Any] = dataclasses.field(default_factory=dict)
 

@@ -6,17 +6,23 @@ publishes atomically, so a SLURM job and a local run can never corrupt each othe
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-from .errors import ConfigError, StageFailed
+from .errors import ConfigError, GraftbenchError, Interrupted, StageFailed
 
 
-def make_executor(name: str, ws, workers: int | None = None):
+def make_executor(name: str, ws, job, workers: int | None = None):
+    """`job` is the module-level function a worker calls with `job_args` (picklable by name, so
+    this module never imports the runner)."""
     if name == "local":
-        return LocalExecutor(ws, workers)
+        return LocalExecutor(ws, job, workers)
     if name == "slurm":
-        return SlurmExecutor(ws)
+        return SlurmExecutor(ws, job)
     raise ConfigError("--executor", name, "unknown executor", "use 'local' or 'slurm'")
+
+
+def job_args(ws, entry, force: bool) -> tuple:
+    return (str(ws.root), str(ws.profile_path), str(ws.store.root), ws.exploratory, ws.overrides,
+            entry.node.label, entry.key, force)
 
 
 class LocalExecutor:
@@ -28,8 +34,8 @@ class LocalExecutor:
     once. Workers rebuild the workspace and re-check each node's key, exactly like SLURM jobs.
     """
 
-    def __init__(self, ws, workers: int | None = None):
-        self.ws = ws
+    def __init__(self, ws, job, workers: int | None = None):
+        self.ws, self.job = ws, job
         settings = dict(ws.profile.data.get("executor", {}).get("local", {}) or {})
         self.requested = workers or settings.get("workers")
         self.gpus: list[str] | None = None  # found on first use: a no-op run never imports torch
@@ -41,12 +47,12 @@ class LocalExecutor:
             self.gpus = _visible_gpus()
             self.workers = int(self.requested or max(1, len(self.gpus)))
         if self.workers == 1 or len(todo) == 1:
-            return [self._one(node, comps, key, done, force, out) for node, comps, key in todo]
+            return [self._one(entry, done, force, out) for entry in todo]
         return self._parallel(todo, force, out)
 
-    def _one(self, node, comps, key, done, force, out):
+    def _one(self, entry, done, force, out):
         try:
-            return self.ws.execute(node, comps, key, done, force=force, out=out), None
+            return self.ws.execute(entry.node, entry, done, force=force, out=out), None
         except StageFailed as exc:
             print(f"!! {exc}", file=out)
             return None, str(exc)
@@ -60,16 +66,22 @@ class LocalExecutor:
             slots.put(self.gpus[i % len(self.gpus)] if self.gpus else None)
         ws = self.ws
         results: list = [None] * len(todo)
-        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,)) as pool:
-            futures = {pool.submit(run_node_job, str(ws.root), str(ws.profile_path), str(ws.store.root),
-                                   ws.exploratory, node.label, key, force): i
-                       for i, (node, comps, key) in enumerate(todo)}
+        pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,))
+        futures = {pool.submit(self.job, *job_args(ws, entry, force)): i for i, entry in enumerate(todo)}
+        try:
             for future, i in futures.items():
                 try:
                     results[i] = (future.result(), None)
                 except Exception as exc:  # the worker's StageFailed (or a crash) names the node
-                    print(f"!! {todo[i][0].label}: {exc}", file=out)
+                    if isinstance(exc, GraftbenchError) and not isinstance(exc, StageFailed):
+                        raise  # a store or input problem: the same for every cell, stop here
+                    print(f"!! {todo[i].node.label}: {exc}", file=out)
                     results[i] = (None, str(exc))
+        except KeyboardInterrupt:
+            running = [todo[i].node.label for f, i in futures.items() if not f.done()]
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise Interrupted(", ".join(running[:self.workers]) or "a parallel wave") from None
+        pool.shutdown(wait=True)
         return results
 
 
@@ -93,26 +105,6 @@ def _claim_device(slots) -> None:
         os.environ["CUDA_VISIBLE_DEVICES"] = device
 
 
-def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, label: str, key: str,
-                 force: bool) -> dict:
-    """Entry point of one SLURM job: rebuild the workspace, check the key, run the node."""
-    from .runner import Workspace
-    ws = Workspace(Path(root), profile, Path(store_root), exploratory)
-    node = ws.node(label)
-    done: dict[str, dict] = {}  # the fresh upstream artifacts, as the submitter saw them
-    for name in ws.pipeline.upstream_closure([node.stage.name]):
-        for n in ws.nodes[name]:
-            if n.stage.name != node.stage.name:
-                ws._status(n, done)
-    comps, why = ws.components(node, done)
-    if comps is None:
-        raise StageFailed(label, f"inputs not available on the worker: {why}")
-    from .hashing import sha256_json
-    if sha256_json(comps) != key:
-        raise StageFailed(label, "the worker computed a different cache key (code or config differs from the submitter's)")
-    return ws.execute(node, comps, key, done, force=force)
-
-
 def _worker_error(exc: Exception) -> str:
     """The worker's own exception line out of submitit's wrapper (trace, then log paths)."""
     lines = [line.strip() for line in str(exc).splitlines()]
@@ -124,9 +116,9 @@ def _worker_error(exc: Exception) -> str:
 class SlurmExecutor:
     """One array job per wave of ready nodes; a failed node is retried once, then reported by name."""
 
-    def __init__(self, ws):
+    def __init__(self, ws, job):
         import submitit  # noqa: F401  (fail early with a clear import error)
-        self.ws = ws
+        self.ws, self.job = ws, job
         self.settings = dict(ws.profile.data.get("executor", {}).get("slurm", {}) or {})
 
     def _executor(self):
@@ -152,19 +144,17 @@ class SlurmExecutor:
             jobs = []
             with ex.batch():
                 for i in pending:
-                    node, comps, key = todo[i]
-                    jobs.append((i, ex.submit(run_node_job, str(self.ws.root), str(self.ws.profile_path),
-                                              str(self.ws.store.root), self.ws.exploratory, node.label, key, force)))
+                    jobs.append((i, ex.submit(self.job, *job_args(self.ws, todo[i], force))))
             print(f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
                   f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}", file=out, flush=True)
             failed = []
             for i, job in jobs:
                 try:
                     results[i] = (job.result(), None)
-                    print(f"<< {todo[i][0].label}: job {job.job_id} done", file=out)
+                    print(f"<< {todo[i].node.label}: job {job.job_id} done", file=out)
                 except Exception as exc:  # submitit wraps the worker's exception
                     msg = _worker_error(exc)
-                    print(f"!! {todo[i][0].label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
+                    print(f"!! {todo[i].node.label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
                     results[i] = (None, f"job {job.job_id}: {msg}")
                     failed.append(i)
             pending = failed

@@ -98,8 +98,9 @@ def glob_files(root: Path, patterns: Iterable[str]) -> list[Path]:
 
 
 # ---- code digests ------------------------------------------------------------------------------
-# A stage's code is its entry module plus every module of this package that it imports,
-# transitively, found by reading import statements (nothing is imported, so this is cheap).
+# A stage's code is its entry module plus every module of this package (and of the entry's own
+# top-level package, e.g. the repository's stages/) that it imports, transitively, found by
+# reading import statements (nothing is imported, so this is cheap).
 # The engine package itself is excluded: it runs stages but does not shape their results.
 
 PACKAGE = "graftbench"
@@ -159,5 +160,22 @@ def module_closure(module: str, roots: list[Path]) -> dict[str, Path]:
     return seen
 
 
+def _strip_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def source_digest(path: Path) -> str:
+    """sha256 of a module's normalised syntax tree: comments, docstrings, blank lines and formatting
+    do not count, so `ruff format` or a new comment leaves every cache key as it was."""
+    tree = _strip_docstrings(ast.parse(Path(path).read_text(), filename=str(path)))
+    return sha256_text(ast.dump(tree, annotate_fields=True, include_attributes=False))
+
+
 def code_digests(module: str, roots: list[Path]) -> dict[str, str]:
-    return {name: sha256_file(path) for name, path in sorted(module_closure(module, roots).items())}
+    return {name: source_digest(path) for name, path in sorted(module_closure(module, roots).items())}

@@ -1,22 +1,23 @@
 """Matrix stages: expanding a profile's cell blocks into cells, checked against the freeze list.
 
 A block maps axes to a value or a list of values and stands for their cartesian product. In a
-block that names a ``protocol``, the study axes it leaves out (backbone, suite, encoder, seed)
-default to what freeze.yaml pre-registers for that protocol -- e.g. the seed-44 robustness seed
-only for the encoders it was added for. Values a block names explicitly are checked against the
-freeze list; a cell outside it is refused unless the run is ``--exploratory``.
+block that names the freeze list's registering axis (the study's `protocol`), the study axes it
+leaves out default to what freeze.yaml pre-registers for that value, axis by axis in cell-id
+order, so a value added after the freeze for some cells only (the robustness seed) appears only
+there. Values a block names explicitly are checked against the freeze list; a cell outside it is
+refused unless the run is ``--exploratory``.
 """
 from __future__ import annotations
 
 import itertools
 
-from .config import FREEZE_AXES, Freeze
+from .config import Freeze
 from .errors import ConfigError, FreezeViolation
 
 
-def cell_id(cell: dict) -> str:
-    """Stable, readable id: study axes in a fixed order, then the rest sorted."""
-    keys = [a for a in FREEZE_AXES if a in cell] + sorted(k for k in cell if k not in FREEZE_AXES)
+def cell_id(cell: dict, axes: list[str]) -> str:
+    """Stable, readable id: the study axes in their declared order, then the rest sorted."""
+    keys = [a for a in axes if a in cell] + sorted(k for k in cell if k not in axes)
     return ",".join(f"{k}={cell[k]}" for k in keys)
 
 
@@ -31,6 +32,19 @@ def parse_only(spec: str | None) -> dict[str, set[str]]:
         k, v = part.split("=", 1)
         out.setdefault(k.strip(), set()).update(x.strip() for x in v.split("|"))
     return out
+
+
+def check_only(only: dict[str, set[str]], cells: list[dict]) -> None:
+    """Every axis and value of `--only` must name at least one cell: a typo would run nothing."""
+    for axis, values in only.items():
+        present = sorted({str(c[axis]) for c in cells if axis in c})
+        if not present:
+            axes = sorted({a for c in cells for a in c})
+            raise ConfigError("--only", axis, "no matrix cell has this axis", f"axes are {axes}")
+        unknown = sorted(values - set(present))
+        if unknown:
+            raise ConfigError("--only", f"{axis}={unknown[0]}", "no matrix cell has this value",
+                              f"values of {axis}: {present}")
 
 
 def matches(cell: dict | None, only: dict[str, set[str]]) -> bool:
@@ -53,9 +67,8 @@ def expand(blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str,
         for k, v in explicit.items():
             if not v:
                 raise ConfigError(profile_path, f"{where}.{k}", "empty list of values")
-        protocol_values = explicit.get("protocol")
-        for combo in _product(explicit, freeze, protocol_values is not None, where, profile_path):
-            cid = cell_id(combo)
+        for combo in _product(explicit, freeze, where, profile_path):
+            cid = cell_id(combo, freeze.axes)
             if cid in seen:
                 continue
             seen.add(cid)
@@ -70,22 +83,21 @@ def expand(blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str,
     return cells
 
 
-def _product(explicit: dict[str, list], freeze: Freeze, defaults: bool, where: str, path) -> list[dict]:
-    other = sorted(k for k in explicit if k not in FREEZE_AXES)
-    if not defaults:
+def _product(explicit: dict[str, list], freeze: Freeze, where: str, path) -> list[dict]:
+    reg = freeze.registered_by
+    if reg not in explicit:
         keys = list(explicit)
         return [dict(zip(keys, vals)) for vals in itertools.product(*(explicit[k] for k in keys))]
+    other = sorted(k for k in explicit if k not in freeze.axes)
+    for value in explicit[reg]:
+        if value not in freeze.data["protocols"]:
+            raise ConfigError(path, f"{where}.{reg}", f"unknown {reg} '{value}'",
+                              f"pre-registered: {sorted(freeze.data['protocols'])}")
+    partial = [{reg: value} for value in explicit[reg]]
+    for axis in freeze.data["axes"]:  # fill axis by axis: an addition may depend on earlier axes
+        partial = [{**c, axis: v} for c in partial for v in (explicit.get(axis) or freeze.allowed(c, axis))]
     out = []
-    for protocol in explicit["protocol"]:
-        if protocol not in freeze.data["protocols"]:
-            raise ConfigError(path, f"{where}.protocol", f"unknown protocol '{protocol}'",
-                              f"pre-registered protocols: {sorted(freeze.data['protocols'])}")
-        axis_values = {a: explicit.get(a) or freeze.allowed(protocol, a) for a in ("backbone", "suite", "encoder")}
-        for backbone, suite, encoder in itertools.product(*axis_values.values()):
-            seeds = explicit.get("seed") or freeze.allowed(protocol, "seed", encoder)
-            for seed in seeds:
-                for extra in itertools.product(*(explicit[k] for k in other)):
-                    cell = {"backbone": backbone, "suite": suite, "encoder": encoder, "seed": seed,
-                            "protocol": protocol, **dict(zip(other, extra))}
-                    out.append(cell)
+    for c in partial:
+        for extra in itertools.product(*(explicit[k] for k in other)):
+            out.append({**{a: c[a] for a in freeze.axes}, **dict(zip(other, extra))})
     return out

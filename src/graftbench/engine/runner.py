@@ -1,36 +1,48 @@
 """Planning and running the DAG: one cache key per node (stage or matrix cell), run what is stale.
 
 A node's key is the sha256 of its *components*:
-  params   the resolved profile values it declares (canonical JSON)
+  params   the resolved profile values it declares (canonical JSON), less the execution settings
+           pipeline.yaml lists under `settings` (threads, checkpoint interval): those are recorded
+           in the manifest, never in a key
   files    sha256 of each declared file
-  code     sha256 of each package module its entry point imports, transitively
+  code     digest of the normalised syntax tree of each module its entry point imports, transitively
   inputs   the output digest of each upstream artifact (content, not key: an upstream re-run that
            reproduces the same bytes leaves downstream fresh)
   freeze   the digest of freeze.yaml, and whether the node is exploratory
 The components are kept in the manifest, so `status` can say which of them changed.
+
+Plan, then run (DVC's model): `assess` is the one check of a node against the store (fresh,
+stale and why, missing, corrupt); `plan` (for `status`) and `run` (and its `--dry-run`) both call
+it, stage by stage, since a node's key depends on what its upstream nodes produced.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
+import errno
 import importlib
 import json
 import os
+import resource
 import shutil
 import sys
 import time
 import traceback
+from collections.abc import Iterable
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Iterable
+from typing import Any
 
+from ..atomic import write_json_atomic, write_text_atomic
 from . import matrix as mx
 from .config import (ConfigError, Freeze, Pipeline, Profile, StageSpec, check_bindings, fill, load_freeze,
                      load_pipeline, load_profile, placeholders)
-from .context import StageContext
-from .errors import StageFailed
+from .context import StageContext, Upstream
+from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
+from .executors import make_executor
 from .hashing import code_digests, glob_files, sha256_json
 from .stamp import git_stamp, host_stamp, library_versions
-from .store import Store, manifest_inputs_digest, write_json_atomic
+from .store import Manifest, Store, _store_error, manifest_inputs_digest
 
 FRESH, STALE, MISSING, CORRUPT = "fresh", "stale", "missing", "corrupt"
 
@@ -48,11 +60,14 @@ class Node:
 
 
 @dataclasses.dataclass
-class NodeStatus:
+class PlanEntry:
+    """One node's standing against the store: what `status` prints and `run` acts on."""
     node: Node
     state: str
     reason: str = ""
     key: str | None = None
+    components: dict | None = None
+    settings: dict = dataclasses.field(default_factory=dict)
 
 
 def find_root(start: Path | None = None) -> Path:
@@ -67,7 +82,10 @@ def find_root(start: Path | None = None) -> Path:
 def resolve_profile_path(root: Path, profile: str) -> Path:
     candidate = Path(profile)
     if candidate.suffix in (".yaml", ".yml"):
-        return candidate if candidate.is_absolute() else (Path.cwd() / candidate)
+        path = candidate if candidate.is_absolute() else (Path.cwd() / candidate)
+        if not path.is_file():
+            raise ConfigError(path, "", "profile file not found", "give a profile name or an existing .yaml file")
+        return path
     path = root / "profiles" / f"{profile}.yaml"
     if not path.is_file():
         known = sorted(p.stem for p in (root / "profiles").glob("*.yaml"))
@@ -79,17 +97,25 @@ class Workspace:
     """The loaded pipeline, profile and freeze list of one repository, and its artifact store."""
 
     def __init__(self, root: Path, profile: str = "smoke", store_root: Path | None = None,
-                 exploratory: bool = False, results_root: Path | None = None):
+                 exploratory: bool = False, results_root: Path | None = None,
+                 overrides: list[tuple[str, Any]] | None = None):
         self.root = Path(root).resolve()
         self.pipeline: Pipeline = load_pipeline(self.root / "pipeline.yaml")
         self.freeze: Freeze = load_freeze(self.root / "freeze.yaml")
         self.profile_path = resolve_profile_path(self.root, profile)
-        self.profile: Profile = load_profile(self.profile_path, self.pipeline)
+        self.overrides = list(overrides or [])
+        self.profile: Profile = load_profile(self.profile_path, self.pipeline, self.overrides,
+                                             roots=[self.root / "src", self.root])
         self.deviations = check_bindings(self.freeze, self.profile)
+        # profile keys overridden on the command line against a frozen constant: what reads them is exploratory
+        self.exploratory_keys = [d["profile_key"] for d in self.deviations if d.get("exploratory")]
         self.freeze_digest = sha256_json(self.freeze.data)
         self.exploratory = exploratory
         env_store = os.environ.get("GRAFTBENCH_STORE")
-        self.store = Store(store_root or (Path(env_store) if env_store else self.root / ".graftbench" / "store"))
+        try:
+            self.store = Store(store_root or (Path(env_store) if env_store else self.root / ".graftbench" / "store"))
+        except OSError as exc:
+            raise _store_error(Path(store_root or env_store or ".graftbench/store"), exc) from None
         env_results = os.environ.get("GRAFTBENCH_RESULTS")
         results_root = results_root or (Path(env_results) if env_results else self.root / "results")
         self.results_dir = Path(results_root) / self.profile.name
@@ -112,15 +138,18 @@ class Workspace:
                 missing = [a for a in placeholders(p) if a not in cell]
                 if missing:
                     raise ConfigError(self.pipeline.path, f"stages.{spec.name}.params",
-                                      f"'{p}' needs axis {missing[0]} but cell {mx.cell_id(cell)} has none")
-        return [Node(spec, cell, mx.cell_id(cell), expl) for cell, expl in cells]
+                                      f"'{p}' needs axis {missing[0]} but cell {self.cell_id(cell)} has none")
+        return [Node(spec, cell, self.cell_id(cell), expl) for cell, expl in cells]
+
+    def cell_id(self, cell: dict) -> str:
+        return mx.cell_id(cell, self.freeze.axes)
 
     def node(self, label: str) -> Node:
         for nodes in self.nodes.values():
             for n in nodes:
                 if n.label == label:
                     return n
-        raise KeyError(label)
+        raise ConfigError("--only", label, "no such node", "see `graftbench status` for the node labels")
 
     def upstream(self, node: Node, up: str) -> list[Node]:
         """The nodes of stage `up` this node reads: the upstream cells that agree with this cell
@@ -142,73 +171,117 @@ class Workspace:
         return self._code[spec.name]
 
     # ---- keys --------------------------------------------------------------------------------
-    def components(self, node: Node, done: dict[str, dict]) -> tuple[dict | None, str]:
-        """Key components of a node, or (None, why) when an upstream artifact is not available."""
+    def resolved_params(self, node: Node) -> dict:
+        """Every profile value the node declares, settings included (what the stage reads)."""
+        out = {}
+        for p in node.stage.params:
+            key = fill(p, node.cell)
+            out[key] = self.profile.get(key, f"{key} (read by stage '{node.stage.name}')")
+        return out
+
+    def _split_settings(self, params: dict) -> tuple[dict, dict]:
+        """(params less the execution settings, {setting: value}) for the key and the manifest."""
+        keyed, settings = copy.deepcopy(params), {}
+        for setting in self.pipeline.settings:
+            for declared in list(keyed):
+                if setting == declared:
+                    settings[setting] = keyed.pop(declared)
+                elif setting.startswith(declared + "."):
+                    parent, *rest = setting[len(declared) + 1:].split(".")
+                    holder = keyed[declared]
+                    for part in [parent, *rest][:-1]:
+                        holder = holder.get(part) if isinstance(holder, dict) else None
+                    last = [parent, *rest][-1]
+                    if isinstance(holder, dict) and last in holder:
+                        settings[setting] = holder.pop(last)
+        return keyed, settings
+
+    def components(self, node: Node, done: dict[str, Manifest]) -> tuple[dict | None, str, dict]:
+        """(key components, "", settings) of a node, or (None, why, {}) when an upstream artifact is
+        not available."""
         inputs: dict = {}
         exploratory = node.exploratory
         for up in node.stage.needs:
             ups = self.upstream(node, up)
             missing = [u.label for u in ups if u.label not in done]
             if missing:
-                return None, f"upstream {missing[0]} is not fresh" + (f" (+{len(missing) - 1} more)" if len(missing) > 1 else "")
+                more = f" (+{len(missing) - 1} more)" if len(missing) > 1 else ""
+                return None, f"upstream {missing[0]} is not fresh{more}", {}
             digests = {u.cell_id or "_": manifest_inputs_digest(done[u.label]) for u in ups}
             inputs[up] = digests["_"] if list(digests) == ["_"] else digests
-            exploratory = exploratory or any(done[u.label].get("exploratory") for u in ups)
-        params = {}
-        for p in node.stage.params:
-            key = fill(p, node.cell)
-            params[key] = self.profile.get(key, f"{key} (read by stage '{node.stage.name}')")
+            exploratory = exploratory or any(done[u.label].exploratory for u in ups)
+        params, settings = self._split_settings(self.resolved_params(node))
+        if any(k == e or k.startswith(e + ".") or e.startswith(k + ".") for k in params for e in self.exploratory_keys):
+            exploratory = True
         files = {f.relative_to(self.root).as_posix(): self.store.memo.digest(f)
                  for f in glob_files(self.root, node.stage.files)}
         comps = {"stage": node.stage.name, "cell": node.cell, "params": params, "files": files,
                  "code": self.code(node.stage), "inputs": inputs, "freeze": self.freeze_digest,
                  "exploratory": exploratory}
-        return comps, ""
+        return comps, "", settings
 
-    # ---- status ------------------------------------------------------------------------------
-    def plan(self, stages: Iterable[str] | None = None) -> list[NodeStatus]:
-        names = self.pipeline.upstream_closure(list(stages)) if stages else self.pipeline.order()
-        done: dict[str, dict] = {}
-        rows = []
-        for name in names:
-            for node in self.nodes[name]:
-                rows.append(self._status(node, done))
-        return rows
+    # ---- the plan ----------------------------------------------------------------------------
+    def assess(self, node: Node, done: dict[str, Manifest]) -> PlanEntry:
+        """The one freshness check: compute the node's key and compare it with the store.
 
-    def _status(self, node: Node, done: dict[str, dict]) -> NodeStatus:
-        comps, why = self.components(node, done)
+        A fresh node's manifest is added to `done`, which is what its downstream nodes' keys read."""
+        comps, why, settings = self.components(node, done)
         ref = self.store.read_ref(self.profile.name, node.stage.name, node.cell_id)
         if comps is None:
-            return NodeStatus(node, STALE if ref else MISSING, why)
+            return PlanEntry(node, STALE if ref else MISSING, why)
         key = sha256_json(comps)
+        entry = PlanEntry(node, MISSING, "", key, comps, settings)
         manifest = self.store.manifest(key)
         if manifest is not None:
             ok, detail = self.store.verify(key)
             if ok:
                 done[node.label] = manifest
-                return NodeStatus(node, FRESH, "", key)
-            return NodeStatus(node, CORRUPT, f"artifact {key[:12]} fails verification: {detail}", key)
-        old = self.store.manifest(ref["key"]) if ref else None
+                entry.state = FRESH
+            else:
+                entry.state, entry.reason = CORRUPT, f"artifact {key[:12]} fails verification: {detail}"
+            return entry
+        try:
+            old = self.store.manifest(ref["key"]) if ref else None
+        except StoreError:
+            old = None  # the previous artifact was written by another format: just recompute
         if old is None:
-            return NodeStatus(node, MISSING, "never run" if not ref else "previous artifact is gone", key)
-        return NodeStatus(node, STALE, "; ".join(explain(old["components"], comps)) or "key changed", key)
+            entry.reason = "never run" if not ref else "previous artifact is gone"
+            return entry
+        entry.state = STALE
+        entry.reason = "; ".join(explain(old.components, comps)) or "key changed"
+        return entry
+
+    def plan(self, stages: Iterable[str] | None = None) -> list[PlanEntry]:
+        names = self.pipeline.upstream_closure(list(stages)) if stages else self.pipeline.order()
+        done: dict[str, Manifest] = {}
+        return [self.assess(node, done) for name in names for node in self.nodes[name]]
+
+    def fresh_upstream(self, stage: str) -> dict[str, Manifest]:
+        """The fresh artifacts of every stage above `stage`, as `assess` finds them (for a worker)."""
+        done: dict[str, Manifest] = {}
+        for name in self.pipeline.upstream_closure([stage]):
+            if name != stage:
+                for n in self.nodes[name]:
+                    self.assess(n, done)
+        return done
 
     # ---- running -----------------------------------------------------------------------------
     def run(self, stages: list[str] | None = None, force: bool = False, only: str | None = None,
             dry_run: bool = False, executor: str = "local", workers: int | None = None,
-            out=None) -> "RunReport":
-        from .executors import make_executor
+            out=None) -> RunReport:
         out = out or sys.stderr
+        for name in stages or []:
+            if name not in self.pipeline.stages:
+                raise ConfigError(self.pipeline.path, f"stages.{name}", "no such stage",
+                                  f"stages are {list(self.pipeline.stages)}")
         self.store.clean_tmp()
         only_sel = mx.parse_only(only)
-        for k in only_sel:
-            if not any(k in (n.cell or {}) for ns in self.nodes.values() for n in ns):
-                raise ConfigError("--only", k, "no matrix cell has this axis")
+        mx.check_only(only_sel, [n.cell for ns in self.nodes.values() for n in ns if n.cell])
         names = self.pipeline.upstream_closure(stages) if stages else self.pipeline.order()
         forced = set(stages or names) if force else set()
         report = RunReport()
-        done: dict[str, dict] = {}
-        runner = make_executor(executor, self, workers)
+        done: dict[str, Manifest] = {}
+        runner = make_executor(executor, self, run_node_job, workers)
         for name in names:
             spec = self.pipeline.stages[name]
             if spec.planned:
@@ -216,80 +289,107 @@ class Workspace:
                       f"the DAG stops here", file=out)
                 report.planned.append(name)
                 break
-            todo: list[tuple[Node, dict, str]] = []
+            todo: list[PlanEntry] = []
             for node in self.nodes[name]:
-                if not mx.matches(node.cell, only_sel) and node.stage.matrix is not None:
-                    self._status(node, done)  # not selected: its artifact is used if fresh
-                    continue
-                comps, why = self.components(node, done)
-                if comps is None:
-                    print(f"-- {node.label}: skipped, {why}", file=out)
+                entry = self.assess(node, done)
+                if node.stage.matrix is not None and not mx.matches(node.cell, only_sel):
+                    continue  # not selected: its artifact is used if fresh
+                if entry.components is None:
+                    print(f"-- {node.label}: skipped, {entry.reason}", file=out)
                     report.skipped.append(node.label)
                     continue
-                key = sha256_json(comps)
-                if name not in forced:
-                    manifest = self.store.manifest(key)
-                    if manifest is not None:
-                        ok, detail = self.store.verify(key)
-                        if ok:
-                            done[node.label] = manifest
-                            self._after(node, key)
-                            report.reused.append(node.label)
-                            continue
-                        print(f"!! {node.label}: artifact {key[:12]} fails verification ({detail}); recomputing",
-                              file=out)
-                        report.corrupt.append(node.label)
+                if entry.state == FRESH and name not in forced:
+                    self._after(node, entry.key)
+                    report.reused.append(node.label)
+                    continue
+                if entry.state == CORRUPT:
+                    print(f"!! {node.label}: {entry.reason}; recomputing", file=out)
+                    report.corrupt.append(node.label)
                 if dry_run:
-                    print(f"would run {node.label}  [{key[:12]}]", file=out)
+                    done.pop(node.label, None)
+                    print(f"would run {node.label}  [{entry.key[:12]}]"
+                          f"{'  (' + entry.reason + ')' if entry.reason else ''}", file=out)
                     report.would_run.append(node.label)
                     continue
-                todo.append((node, comps, key))
+                todo.append(entry)
             if todo:
                 results = runner.run_nodes(todo, done, force=name in forced, out=out)
-                for (node, comps, key), (manifest, error) in zip(todo, results):
+                for entry, (manifest, error) in zip(todo, results):
                     if error is None:
-                        done[node.label] = manifest
-                        self._after(node, key)
-                        report.ran.append(node.label)
+                        done[entry.node.label] = manifest
+                        self._after(entry.node, entry.key)
+                        report.ran.append(entry.node.label)
                     else:
-                        report.failed[node.label] = error
+                        done.pop(entry.node.label, None)
+                        report.failed[entry.node.label] = error
         self._collect(done, names)
         self._write_index()
         return report
 
-    def _collect(self, done: dict[str, dict], ran_stages: list[str]) -> None:
-        """results/<profile>/<file>: the JSON lines of every fresh cell of the stages collecting it.
+    def _same_cell_chain(self, node: Node, done: dict[str, Manifest]) -> list[Manifest]:
+        """The manifests of this node and of every upstream node with the same cell id."""
+        chain, todo, seen = [], [node], set()
+        while todo:
+            n = todo.pop()
+            if n.label in seen:
+                continue
+            seen.add(n.label)
+            if n.label in done:
+                chain.append(done[n.label])
+            for up in n.stage.needs:
+                todo.extend(u for u in self.upstream(n, up) if u.cell_id == node.cell_id and u.cell_id)
+        return chain
 
-        A view across artifacts (each line is one cell's own file, unmodified), rewritten
-        atomically after every run so it always matches the store.
-        """
-        targets: dict[str, list[str]] = {}
+    def joined_row(self, node: Node, row: dict, done: dict[str, Manifest]) -> dict:
+        """A cell's own result row with the facts of its manifests (the published view)."""
+        manifest = done[node.label]
+        chain = self._same_cell_chain(node, done)
+        settings: dict = {}
+        for m in chain:
+            settings.update(m.settings)
+        git = manifest.git or {}
+        return {**row, "cache_key": manifest.key, "commit": git.get("commit"), "describe": git.get("describe"),
+                "dirty": git.get("dirty"), "freeze_digest": manifest.freeze_digest,
+                "exploratory": manifest.exploratory, "profile": manifest.profile, "settings": settings,
+                "environment": manifest.environment,
+                "notes": {m.stage: m.execution.get("notes", {}) for m in chain}}
+
+    def _collect(self, done: dict[str, Manifest], ran_stages: list[str]) -> None:
+        """results/<profile>/<file>: one line per fresh cell of the stages collecting it -- the
+        cell's own file joined with its manifests' facts (commit, key, settings, notes) -- rewritten
+        atomically after every run so it always matches the store."""
+        targets: dict[str, list[tuple[str, str]]] = {}
         for spec in self.pipeline.stages.values():
             if spec.name not in ran_stages:
                 continue  # a run that did not consider this stage leaves its view as it was
             for item in spec.collect:
                 src, dest = item.split(":", 1) if ":" in item else (item, item + "l")
-                targets.setdefault(dest, []).append(f"{spec.name}:{src}")
+                targets.setdefault(dest, []).append((spec.name, src))
         for dest, sources in targets.items():
             lines = []
-            for source in sources:
-                stage, rel = source.split(":", 1)
+            for stage, rel in sources:
                 for node in self.nodes[stage]:
                     manifest = done.get(node.label)
-                    path = self.store.out_dir(manifest["key"]) / rel if manifest else None
+                    path = self.store.out_dir(manifest.key) / rel if manifest else None
                     if path is not None and path.is_file():
-                        lines.extend(line for line in path.read_text().splitlines() if line.strip())
+                        for line in path.read_text().splitlines():
+                            row = json.loads(line) if line.strip() else None
+                            if isinstance(row, dict):
+                                lines.append(json.dumps(self.joined_row(node, row, done), sort_keys=True, default=str))
+                            elif line.strip():
+                                lines.append(line)  # not an object: nothing to join it with
             if not lines and not (self.results_dir / dest).exists():
                 continue
-            self.results_dir.mkdir(parents=True, exist_ok=True)
-            tmp = self.results_dir / f".{dest}.{os.getpid()}.tmp"
-            tmp.write_text("".join(line + "\n" for line in lines))
-            os.replace(tmp, self.results_dir / dest)
+            text = "".join(line + "\n" for line in lines)
+            target = self.results_dir / dest
+            if not target.is_file() or target.read_text() != text:
+                write_text_atomic(target, text)
 
-    def execute(self, node: Node, comps: dict, key: str, done: dict[str, dict], force: bool = False,
-                out=None) -> dict:
+    def execute(self, node: Node, entry: PlanEntry, done: dict[str, Manifest], force: bool = False,
+                out=None) -> Manifest:
         """Run one node under its lock and publish it; reuse instead if another process just did."""
         out = out or sys.stderr
+        key, comps = entry.key, entry.components
         with self.store.lock(key):
             if not force:
                 existing = self.store.manifest(key)
@@ -297,14 +397,13 @@ class Workspace:
                     print(f"== {node.label}: published meanwhile by another process, reused", file=out)
                     return existing
             work = self.store.new_workdir(key)
-            started = time.time()
+            started, cpu0 = time.time(), time.process_time()
             print(f">> {node.label}  [{key[:12]}]", file=out, flush=True)
-            stamp = self.stamp(key, comps["exploratory"])
             ctx = StageContext(
-                stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, params=comps["params"],
-                inputs=self._input_dirs(node, done), input_cells=self._input_cells(node), out=work / "out",
-                profile=self.profile.name, profile_path=self.profile_path, root=self.root,
-                exploratory=comps["exploratory"], freeze=self.freeze.data, stamp=stamp,
+                stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, params=self.resolved_params(node),
+                upstream=self._upstream_artifacts(node, done), out=work / "out", profile=self.profile.name,
+                profile_path=self.profile_path, root=self.root, exploratory=comps["exploratory"],
+                freeze=self.freeze.data, key=key, store_root=self.store.root,
                 scratch=self.store.root / "scratch" / key)
             try:
                 fn = _load_entry(node.stage, self.root)
@@ -314,42 +413,36 @@ class Workspace:
                     raise StageFailed(node.label, f"declared outputs not written: {missing}")
             except BaseException as exc:
                 shutil.rmtree(work, ignore_errors=True)
-                if isinstance(exc, StageFailed):
+                if isinstance(exc, KeyboardInterrupt):
+                    raise Interrupted(node.label) from None
+                if isinstance(exc, (StageFailed, StoreError, Interrupted, SystemExit)):
                     raise
-                if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                    raise
-                detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EACCES, errno.EROFS):
+                    raise _store_error(self.store.root, exc) from None
+                detail = str(exc) if isinstance(exc, GraftbenchError) else \
+                    "".join(traceback.format_exception_only(type(exc), exc)).strip()
                 raise StageFailed(node.label, detail) from exc
             ended = time.time()
-            manifest = {
-                **stamp, "stage": node.stage.name, "cell": node.cell, "cell_id": node.cell_id,
-                "profile_path": str(self.profile_path.relative_to(self.root)
-                                    if self.profile_path.is_relative_to(self.root) else self.profile_path),
-                "components": comps, "freeze_deviations": self.deviations,
-                "libraries": library_versions(), "host": host_stamp(),
-                "started": _iso(started), "ended": _iso(ended), "duration_s": round(ended - started, 3),
-            }
+            git = git_stamp(self.root)
+            manifest = Manifest(
+                key=key, stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, profile=self.profile.name,
+                profile_path=str(self.profile_path.relative_to(self.root)
+                                 if self.profile_path.is_relative_to(self.root) else self.profile_path),
+                components=comps, outputs={}, exploratory=comps["exploratory"], freeze_digest=self.freeze_digest,
+                freeze_deviations=self.deviations, git=git,
+                environment=library_versions(self.pipeline.stamp_libraries), settings=entry.settings,
+                execution={"started": _iso(started), "ended": _iso(ended), "wall_s": round(ended - started, 3),
+                           "cpu_s": round(time.process_time() - cpu0, 3),
+                           "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+                           "host": host_stamp(), "overrides": dict(self.overrides), "notes": ctx.notes})
             manifest = self.store.publish(key, work, manifest)
             shutil.rmtree(self.store.root / "scratch" / key, ignore_errors=True)
             print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)
             return manifest
 
-    def stamp(self, key: str, exploratory: bool) -> dict:
-        return {"key": key, "git": git_stamp(self.root), "freeze_digest": self.freeze_digest,
-                "profile": self.profile.name, "exploratory": exploratory}
-
-    def _input_dirs(self, node: Node, done: dict[str, dict]) -> dict:
-        """upstream -> its output folder; {cell_id: folder} when reading a whole matrix stage."""
-        out: dict = {}
-        for up in node.stage.needs:
-            dirs = {u.cell_id: self.store.out_dir(done[u.label]["key"]) for u in self.upstream(node, up)}
-            cellwise = node.stage.matrix is not None and self.pipeline.stages[up].matrix == node.stage.matrix
-            out[up] = next(iter(dirs.values())) if (None in dirs or (cellwise and len(dirs) == 1)) else dirs
-        return out
-
-    def _input_cells(self, node: Node) -> dict:
-        return {up: {u.cell_id: u.cell for u in self.upstream(node, up)}
-                for up in node.stage.needs if self.pipeline.stages[up].matrix is not None}
+    def _upstream_artifacts(self, node: Node, done: dict[str, Manifest]) -> dict[str, list[Upstream]]:
+        return {up: [Upstream(u.cell_id, u.cell, self.store.out_dir(done[u.label].key))
+                     for u in self.upstream(node, up)] for up in node.stage.needs}
 
     def _after(self, node: Node, key: str) -> None:
         """Point the profile's ref at this artifact and refresh its published copies.
@@ -368,7 +461,7 @@ class Workspace:
                 continue
             dest.parent.mkdir(parents=True, exist_ok=True)
             tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
-            shutil.copyfile(src, tmp)
+            shutil.copyfile(src, tmp)  # a copy, not the bytes in memory: a report PDF can be large
             os.replace(tmp, dest)
         self._index[node.label] = str(self.store.out_dir(key))
 
@@ -383,6 +476,20 @@ class Workspace:
             data = {}
         if any(data.get(k) != v for k, v in self._index.items()):
             write_json_atomic(path, {**data, **self._index})
+
+
+def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, overrides: list, label: str,
+                 key: str, force: bool) -> Manifest:
+    """Entry point of one worker process or SLURM job: rebuild the workspace, check the key, run."""
+    ws = Workspace(Path(root), profile, Path(store_root), exploratory, overrides=overrides)
+    node = ws.node(label)
+    done = ws.fresh_upstream(node.stage.name)  # the fresh upstream artifacts, as the submitter saw them
+    entry = ws.assess(node, done)
+    if entry.components is None:
+        raise StageFailed(label, f"inputs not available on the worker: {entry.reason}")
+    if entry.key != key:
+        raise StageFailed(label, "the worker computed a different cache key (code or config differs from the submitter's)")
+    return ws.execute(node, entry, done, force=force)
 
 
 @dataclasses.dataclass

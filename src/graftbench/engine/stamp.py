@@ -9,9 +9,6 @@ import socket
 import subprocess
 from pathlib import Path
 
-LIBRARIES = ("torch", "lerobot", "timm", "transformers")
-
-
 def _git(root: Path, *args: str) -> str | None:
     try:
         out = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10)
@@ -36,11 +33,12 @@ def git_stamp(root: Path) -> dict:
     }
 
 
-@functools.lru_cache(maxsize=1)
-def library_versions() -> dict:
-    """Versions from installed metadata (no import: torch alone takes seconds to import)."""
+@functools.lru_cache(maxsize=4)
+def library_versions(names: tuple[str, ...]) -> dict:
+    """Versions of the distributions pipeline.yaml names (`stamp_libraries`), from installed
+    metadata (no import: torch alone takes seconds to import), and Python's."""
     out = {}
-    for name in LIBRARIES:
+    for name in names:
         try:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

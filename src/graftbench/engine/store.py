@@ -16,14 +16,19 @@ could be mistaken for a result.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import errno
 import fcntl
 import json
 import os
 import shutil
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
+from typing import ClassVar
 
+from ..atomic import write_json_atomic
+from .errors import StoreError
 from .hashing import HashMemo, canonical_json, sha256_text, tree_digests
 
 MANIFEST = "manifest.json"
@@ -45,14 +50,53 @@ def _fsync_tree(root: Path) -> None:
             os.close(fd)
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(obj, indent=1, sort_keys=True, default=str))
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+@dataclasses.dataclass
+class Manifest:
+    """The versioned record of one published artifact (`objects/<key>/manifest.json`).
+
+    `components` define the key; `outputs` are the files' digests (downstream keys depend on
+    these, not on the key); everything under `execution` (times, memory, host, resume point,
+    the stage's own notes) and `settings` describe this execution and never enter a key.
+    """
+    FORMAT: ClassVar[int] = 2
+
+    key: str
+    stage: str
+    cell: dict | None
+    cell_id: str | None
+    profile: str
+    profile_path: str
+    components: dict
+    outputs: dict[str, str]
+    exploratory: bool
+    freeze_digest: str
+    freeze_deviations: list
+    git: dict
+    environment: dict            # library versions, Python
+    settings: dict               # execution settings in force (not in the key), see pipeline.yaml
+    execution: dict              # started, ended, wall_s, cpu_s, peak_rss_mb, host, notes
+    format: int = FORMAT
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=1, sort_keys=True, default=str)
+
+    @classmethod
+    def from_json(cls, text: str, where: Path) -> Manifest:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise StoreError(str(where), f"unreadable manifest ({exc.msg})", "delete that object folder; "
+                             "the next run recomputes it") from None
+        version = data.get("format") if isinstance(data, dict) else None
+        if version != cls.FORMAT:
+            raise StoreError(str(where), f"written by manifest format {version or 1}; this graftbench reads "
+                             f"format {cls.FORMAT}", "use a new store (--store DIR, or `make clean`), or the "
+                             "graftbench version that wrote it")
+        names = {f.name for f in dataclasses.fields(cls)}
+        missing = sorted(names - set(data))
+        if missing:
+            raise StoreError(str(where), f"manifest lacks {missing}", "delete that object folder")
+        return cls(**{k: v for k, v in data.items() if k in names})
 
 
 class Store:
@@ -73,14 +117,12 @@ class Store:
         return self.root / "refs" / profile / stage / f"{cell_id or '_'}.json"
 
     # ---- manifests and refs ------------------------------------------------------------------
-    def manifest(self, key: str) -> dict | None:
+    def manifest(self, key: str) -> Manifest | None:
+        """The artifact's record, or None if there is none; another format is a StoreError."""
         path = self.object_dir(key) / MANIFEST
         if not path.is_file():
             return None
-        try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError:
-            return None
+        return Manifest.from_json(path.read_text(), path)
 
     def read_ref(self, profile: str, stage: str, cell_id: str | None) -> dict | None:
         path = self.ref_path(profile, stage, cell_id)
@@ -101,7 +143,7 @@ class Store:
         out = self.out_dir(key)
         if not out.is_dir():
             return False, "output folder missing"
-        expected: dict = manifest["outputs"]
+        expected: dict = manifest.outputs
         memo = None if deep else self.memo
         actual = tree_digests(out, memo)
         missing = sorted(set(expected) - set(actual))
@@ -135,12 +177,14 @@ class Store:
         (work / "out").mkdir(parents=True)
         return work
 
-    def publish(self, key: str, work: Path, manifest: dict) -> dict:
+    def publish(self, key: str, work: Path, manifest: Manifest) -> Manifest:
         """Hash the outputs, write the manifest, fsync, and rename the work folder into place."""
-        manifest = dict(manifest, outputs=tree_digests(work / "out"))
-        with open(work / MANIFEST, "w") as f:
-            f.write(json.dumps(manifest, indent=1, sort_keys=True, default=str))
-        _fsync_tree(work)
+        manifest = dataclasses.replace(manifest, outputs=tree_digests(work / "out"))
+        try:
+            (work / MANIFEST).write_text(manifest.to_json())
+            _fsync_tree(work)
+        except OSError as exc:
+            raise _store_error(self.root, exc) from None
         final = self.object_dir(key)
         if final.exists():  # a corrupt earlier copy: move it aside, never mix old and new files
             shutil.rmtree(final.rename(final.with_name(f"{key}.corrupt-{time.monotonic_ns()}")), ignore_errors=True)
@@ -151,7 +195,7 @@ class Store:
         finally:
             os.close(fd)
         # prime the memo so the next no-op run does not re-hash what was just written
-        for rel, sha in manifest["outputs"].items():
+        for rel, sha in manifest.outputs.items():
             self.memo.remember(final / "out" / rel, sha)
         return manifest
 
@@ -172,6 +216,12 @@ class Store:
         return removed
 
 
-def manifest_inputs_digest(manifest: dict) -> str:
+def manifest_inputs_digest(manifest: Manifest) -> str:
     """The digest downstream stages depend on: the content of the outputs, not the key."""
-    return sha256_text(canonical_json(manifest["outputs"]))
+    return sha256_text(canonical_json(manifest.outputs))
+
+
+def _store_error(root: Path, exc: OSError) -> StoreError:
+    fix = "free space on that disk, or point --store / $GRAFTBENCH_STORE elsewhere" \
+        if exc.errno == errno.ENOSPC else "check the store's permissions, or point --store elsewhere"
+    return StoreError(str(exc.filename or root), f"{exc.strerror or exc}; nothing of this node was published", fix)

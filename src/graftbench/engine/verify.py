@@ -1,6 +1,10 @@
-"""Artifact verification: every published node of a profile, re-hashed from disk, stamps checked."""
+"""Artifact verification: every published node of a profile, re-hashed from disk, stamps checked,
+and the published results logs checked for rows that mix bit-changing execution settings."""
 from __future__ import annotations
 
+import json
+
+from .errors import StoreError
 from .store import Store
 
 
@@ -18,19 +22,47 @@ def verify_store(ws) -> list[dict]:
             if ref is None:
                 continue
             key = ref["key"]
-            manifest = store.manifest(key)
             row = {"id": f"artifact:{node.label}", "where": str(store.object_dir(key)), "key": key}
+            try:
+                manifest = store.manifest(key)
+            except StoreError as exc:
+                rows.append({**row, "status": "fail", "detail": str(exc)})
+                continue
             if manifest is None:
-                rows.append({**row, "status": "fail", "detail": "manifest missing or unreadable"})
+                rows.append({**row, "status": "fail", "detail": "manifest missing"})
                 continue
             ok, detail = store.verify(key, deep=True)
             problems = [] if ok else [detail]
-            if manifest.get("freeze_digest") != ws.freeze_digest:
+            if manifest.freeze_digest != ws.freeze_digest:
                 problems.append("stamped with a different freeze.yaml than the current one")
-            git = manifest.get("git") or {}
+            git = manifest.git or {}
             stamp = f"commit {str(git.get('commit'))[:10]} ({git.get('describe')}{', dirty' if git.get('dirty') else ''})"
-            if manifest.get("exploratory"):
+            if manifest.exploratory:
                 stamp += ", EXPLORATORY"
             rows.append({**row, "status": "fail" if problems else "pass",
-                         "detail": "; ".join(problems) if problems else f"{len(manifest['outputs'])} files ok, {stamp}"})
+                         "detail": "; ".join(problems) if problems else f"{len(manifest.outputs)} files ok, {stamp}"})
+    return rows + verify_settings(ws)
+
+
+def verify_settings(ws) -> list[dict]:
+    """A results log whose rows ran under different values of a setting that can change the bits
+    on CPU (pipeline.yaml `settings.<key>.may_change_bits`) is flagged: its rows are not
+    bitwise comparable with one another."""
+    risky = [k for k, spec in ws.pipeline.settings.items() if spec.get("may_change_bits")]
+    rows = []
+    for spec in ws.pipeline.stages.values():
+        for item in spec.collect:
+            dest = item.split(":", 1)[1] if ":" in item else item + "l"
+            path = ws.results_dir / dest
+            if not path.is_file():
+                continue
+            lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+            for setting in risky:
+                values = sorted({json.dumps(r.get("settings", {}).get(setting)) for r in lines
+                                 if setting in r.get("settings", {})})
+                rows.append({"id": f"settings:{dest}:{setting}", "where": str(path),
+                             "status": "fail" if len(values) > 1 else "pass",
+                             "detail": (f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
+                                        f"last bits; re-run the cells with one value (--set {setting}=...)")
+                             if len(values) > 1 else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}"})
     return rows

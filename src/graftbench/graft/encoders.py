@@ -15,8 +15,14 @@ Taps, chosen so that the projector (LayerNorm + Linear C -> backbone width) land
   repvit_m1     final features                                  C=384, 7x7
 Loaded parameter counts (classifier heads removed): 92.88M, 22.06M, 10.56M, 4.71M.
 
-Adding an encoder: add an `EncoderSpec` to `ENCODERS` (and to freeze.yaml's pool if it is part of
-the pre-registered study); nothing else changes.
+Each entry also carries the study's vocabulary for it: the name tables print (`display`) and the
+colour figures draw it in (`colour`). `NATIVE` is the entry of the backbone's own tower (protocols
+native / native_through_interface): it has a name and a colour but is built by the backbone, not
+here; `spec()`, `display_name()` and `colour()` know it, `ENCODERS` (the buildable candidates) does
+not.
+
+Adding an encoder: add an `EncoderSpec` to `ENCODERS` (and to freeze.yaml's `axes.encoder` if it is
+part of the pre-registered study); nothing else changes.
 """
 from __future__ import annotations
 
@@ -40,6 +46,9 @@ class EncoderSpec:
     imagenet_top1: float | None = None
     imagenet_protocol: str = ""
     pretrain: str = ""
+    # how the report names and draws it
+    display: str = ""
+    colour: str | None = None
 
 
 def _vit_attention(name: str, module: nn.Module) -> bool:
@@ -55,14 +64,33 @@ def _pointwise(name: str, module: nn.Module) -> bool:
 
 ENCODERS: dict[str, EncoderSpec] = {s.name: s for s in [
     EncoderSpec("siglip_base", "vit_base_patch16_siglip_224", "tokens", {"dynamic_img_size": True}, _vit_attention,
-                76.04, "zero-shot", "image-text contrastive (sigmoid)"),
+                76.04, "zero-shot", "image-text contrastive (sigmoid)", display="SigLIP-B/16", colour="#1f77b4"),
     EncoderSpec("dinov2_small", "vit_small_patch14_dinov2", "tokens", {"dynamic_img_size": True}, _vit_attention,
-                81.10, "linear probe", "self-supervised (DINOv2)"),
+                81.10, "linear probe", "self-supervised (DINOv2)", display="DINOv2-S", colour="#ff7f0e"),
     EncoderSpec("fastvit_sa12", "fastvit_sa12", "last_stage", {}, _pointwise,
-                80.85, "end-to-end", "supervised ImageNet-1k"),
+                80.85, "end-to-end", "supervised ImageNet-1k", display="FastViT-SA12", colour="#2ca02c"),
     EncoderSpec("repvit_m1", "repvit_m1", "features", {}, _pointwise,
-                78.54, "end-to-end", "supervised ImageNet-1k"),
+                78.54, "end-to-end", "supervised ImageNet-1k", display="RepViT-M1", colour="#d62728"),
 ]}
+
+# The backbone's own tower: named and coloured like a candidate, built by the backbone (no timm id).
+NATIVE = EncoderSpec("native", timm_id="", tap="native", display="native", colour="#7f7f7f")
+
+
+def spec(name: str) -> EncoderSpec | None:
+    """The registry entry of a candidate encoder or of the native tower; None if unknown."""
+    return NATIVE if name == NATIVE.name else ENCODERS.get(name)
+
+
+def display_name(name: str | None) -> str:
+    """What tables and legends print for an encoder (its study name if it is not registered)."""
+    s = spec(name) if name else None
+    return s.display if s and s.display else (name or "--")
+
+
+def colour(name: str) -> str | None:
+    s = spec(name)
+    return s.colour if s else None
 
 
 class Encoder(nn.Module):

@@ -2,7 +2,7 @@
 
 A cell is {backbone, suite, encoder, seed, protocol}. Its policy is the backbone variant of the
 profile with the cell's graft; its data are the suite's frame cache and window starts; its
-normalisation statistics are the suite's training-split statistics.
+normalisation statistics (`norm_stats`) are the split stage's, from the suite's training episodes.
 """
 from __future__ import annotations
 
@@ -17,13 +17,15 @@ from ..backbones.base import Built, GraftSpec
 from ..backbones.features import Features
 from ..data.frame_cache import FrameCache, WindowDataset
 
+NORM_STATS_DIR = "norm_stats"  # the split stage's folder of <suite>.json normalisation statistics
+
 
 @dataclasses.dataclass
 class CellData:
     cache: FrameCache
     train: np.ndarray      # window start frames
     val: np.ndarray
-    stats: dict
+    norm_stats: dict       # what the policy's normaliser reads ({feature key: {mean, std, q01, ...}})
     chunk: int
 
     def windows(self, part: str) -> WindowDataset:
@@ -36,7 +38,7 @@ def load_data(split_dir: Path, frames_dir: Path, suite: str) -> CellData:
         cache=FrameCache(frames_dir / suite),
         train=np.load(split_dir / "windows" / f"{suite}_train.npy"),
         val=np.load(split_dir / "windows" / f"{suite}_val.npy"),
-        stats=json.loads((split_dir / "stats" / f"{suite}.json").read_text()),
+        norm_stats=json.loads((split_dir / NORM_STATS_DIR / f"{suite}.json").read_text()),
         chunk=split["chunk"],
     )
 
@@ -54,9 +56,9 @@ def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dic
                      seed=int(cell["seed"]), input_size=train_cfg.get("encoder_input"))
 
 
-def build_cell(cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, stats: dict,
+def build_cell(cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, norm_stats: dict,
                device: str) -> Built:
-    return build(cell["backbone"], backbone_cfg["variant"], spec, features, stats, device)
+    return build(cell["backbone"], backbone_cfg["variant"], spec, features, norm_stats, device)
 
 
 def collate(items: list[dict]) -> dict:

@@ -6,22 +6,24 @@ identical across encoders within a backbone. The shuffled-image control's permut
 its own generator, reset to `control_seed` at the start. Errors are computed over the dataset's
 true action dims and real (unpadded) steps, in raw action units (after the policy's
 post-processor: the primary val_mse / val_l1) and in the normalised units the policy predicts.
-Per-episode sums are kept for the paired bootstrap of the stats stage.
+Per-episode sums are kept for the paired bootstrap of the stats stage. The forward runs under the
+cell's `train.precision` (recipe.precision), as in training.
 """
 from __future__ import annotations
 
 import contextlib
-import time
 
 import numpy as np
 import torch
 
+from ..data import keys
 from .cell import CellData, collate
-from .train import autocast
+from .precision import autocast
 
 
-def evaluate(built, data: CellData, tokens, sampling_seed: int, control_seed: int, batch_size: int, device: str,
-             progress=lambda it, desc: it) -> tuple[dict, list[dict]]:
+def evaluate(built, data: CellData, grids, sampling_seed: int, control_seed: int, batch_size: int, device: str,
+             precision: str, progress=lambda it, desc: it) -> tuple[dict, list[dict]]:
+    """-> (metrics, one prediction record per window); `grids` as in recipe.train.fit."""
     policy, pre, post = built.policy, built.preprocessor, built.postprocessor
     policy.eval()
     vision = built.vision
@@ -32,41 +34,39 @@ def evaluate(built, data: CellData, tokens, sampling_seed: int, control_seed: in
     predictions: list[dict] = []
     sums = np.zeros(4)  # squared, absolute (raw); squared, absolute (normalised)
     count = 0
-    t0 = time.perf_counter()
     starts = list(range(0, len(windows), batch_size))
     for b, start in enumerate(progress(starts, "evaluate")):
         idx = list(range(start, min(start + batch_size, len(windows))))
         items = [windows[i] for i in idx]
         raw = collate(items)
         batch = pre(dict(raw))  # a copy: the processors may replace entries, and raw units are needed below
-        obs = {k: v for k, v in batch.items() if k != "action"}
+        obs = {k: v for k, v in batch.items() if k != keys.ACTION}
         frames = [int(windows.starts[i]) for i in idx]
-        cached = vision.precomputed(tokens.per_camera(frames)) if tokens is not None else contextlib.nullcontext()
+        cached = vision.precomputed(grids.per_camera(frames)) if grids is not None else contextlib.nullcontext()
         policy.reset()
         torch.manual_seed(sampling_seed + b)
-        with torch.no_grad(), cached, autocast(device):
+        with torch.no_grad(), cached, autocast(device, precision):
             pred_norm = policy.predict_action_chunk(obs).float()
-        dim = raw["action"].shape[-1]
+        dim = raw[keys.ACTION].shape[-1]
         pred_norm = pred_norm[..., :dim].cpu()
         pred = post(pred_norm.clone()).float().cpu()[..., :dim]
-        gt, gt_norm = raw["action"].float(), batch["action"].float().cpu()[..., :dim]
-        real = (~raw["action_is_pad"]).float()[..., None].expand_as(gt)
+        gt, gt_norm = raw[keys.ACTION].float(), batch[keys.ACTION].float().cpu()[..., :dim]
+        real = (~raw[keys.ACTION_IS_PAD]).float()[..., None].expand_as(gt)
         err = [((pred - gt) ** 2) * real, (pred - gt).abs() * real,
                ((pred_norm - gt_norm) ** 2) * real, (pred_norm - gt_norm).abs() * real]
         for k, e in enumerate(err):
             sums[k] += e.sum().item()
         count += real.sum().item()
         for j, i in enumerate(idx):
-            ep = int(items[j]["episode_index"])
+            ep = int(items[j][keys.EPISODE_INDEX])
             acc = per_episode.setdefault(ep, [0.0, 0.0, 0.0])
             acc[0] += err[0][j].sum().item()
             acc[1] += err[1][j].sum().item()
             acc[2] += real[j].sum().item()
             predictions.append({"window": i, "episode_index": ep, "frame_index": int(frames[j]),
                                 "pred": pred[j].tolist(), "gt": gt[j].tolist(),
-                                "is_pad": raw["action_is_pad"][j].tolist()})
+                                "is_pad": raw[keys.ACTION_IS_PAD][j].tolist()})
     metrics = {"val_mse": sums[0] / count, "val_l1": sums[1] / count, "val_mse_norm": sums[2] / count,
                "val_l1_norm": sums[3] / count, "n_windows": len(windows), "n_values": int(count),
-               "eval_wall_s": round(time.perf_counter() - t0, 3),
                "per_episode": {str(k): {"sse": v[0], "sae": v[1], "n": v[2]} for k, v in sorted(per_episode.items())}}
     return metrics, predictions

@@ -1,18 +1,26 @@
-"""The training recipe of one cell: AdamW on the protocol's trainable tensors, fixed step budget.
+"""The training loop, shared by every cell and by the tiny base policies: `fit`.
 
-AdamW (lr, weight decay, betas from the profile), no schedule; effective batch = micro-batch x
-gradient accumulation; bf16 autocast on CUDA, fp32 on CPU. The cell's seed fixes the head's
-initialisation (GraftSpec.seed) and the minibatch order; the order is a pure function of
-(seed, sample number) -- epoch e is np.random.default_rng([seed, e]).permutation(windows) -- so a
-resumed run draws exactly the batches an uninterrupted one would.
+A `Recipe` says everything the loop needs: AdamW (lr, weight decay, betas), no schedule; the step
+budget; effective batch = micro-batch x gradient accumulation; the precision (`train.precision`:
+autocast, see recipe.precision); the seed of the minibatch order; how often to checkpoint. The
+minibatch order is a pure function of (seed, sample number) -- epoch e is
+np.random.default_rng([seed, e]).permutation(windows) -- so a resumed run draws exactly the batches
+an uninterrupted one would.
 
-Checkpoints (every `checkpoint_every` steps, in the engine's scratch folder): trainable tensors
-(safetensors), optimizer state, torch RNG state, step and loss curve. A run killed at any point
-and started again resumes from the last checkpoint and ends bitwise-identical on CPU.
+Cells (`Recipe.for_cell`) train the protocol's trainable tensors with the profile's `train` block,
+checkpointing into the engine's scratch folder; the backbone stage trains a tiny base policy
+natively (`Recipe.for_base`, `backbones.<name>.pretrain`) through the same loop.
+
+Checkpoints (every `checkpoint_every` steps): a folder per step, written under a temporary name and
+renamed whole, holding the trainable tensors and the optimizer's tensors (safetensors), the torch
+RNG states (uint8 tensors, safetensors) and the rest as JSON (step, loss curve, optimizer param
+groups and scalars, gradient-scaler state). Nothing is unpickled. A run killed at any point and
+started again resumes from the last checkpoint and ends bitwise-identical on CPU.
 """
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import resource
@@ -23,7 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .cell import CellData, collate
+from .cell import collate
+from .precision import autocast, grad_scaler
 
 
 def batch_indices(seed: int, n_windows: int, step: int, batch: int) -> np.ndarray:
@@ -36,37 +45,113 @@ def batch_indices(seed: int, n_windows: int, step: int, batch: int) -> np.ndarra
 
 
 def trainable_state(policy) -> dict[str, torch.Tensor]:
-    return {n: p.detach().cpu().clone() for n, p in policy.named_parameters() if p.requires_grad}
+    # clones: safetensors refuses tensors that share storage (tied weights)
+    return {n: p.detach().cpu().clone().contiguous() for n, p in policy.named_parameters() if p.requires_grad}
 
 
-def peak_memory_mb() -> dict:
-    out = {"cpu_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
-    if torch.cuda.is_available():
-        out["gpu_peak_allocated_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
+def peak_memory_mb(device: str) -> dict:
+    """Peak resident memory of this process, and of the GPU when on CUDA (for `ctx.note`)."""
+    out = {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+    if device == "cuda":
+        out["gpu_peak_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
     return out
 
 
-def autocast(device: str):
-    return torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else contextlib.nullcontext()
+@dataclasses.dataclass(frozen=True)
+class Recipe:
+    steps: int
+    lr: float
+    micro: int
+    accumulation: int = 1
+    weight_decay: float = 0.0
+    betas: tuple[float, float] = (0.9, 0.999)
+    seed: int = 0                       # the minibatch order
+    precision: str = "fp32"             # resolved for the device (recipe.precision.resolve)
+    checkpoint_every: int | None = None  # None: no checkpoints
+
+    @classmethod
+    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str) -> "Recipe":
+        """A matrix cell: the profile's `train` block and its backbone's `batch`."""
+        opt = train_cfg["optimizer"]
+        return cls(steps=train_cfg["steps"], lr=opt["lr"], weight_decay=opt["weight_decay"], betas=tuple(opt["betas"]),
+                   micro=batch_cfg["micro"], accumulation=batch_cfg["accumulation"], seed=seed, precision=precision,
+                   checkpoint_every=train_cfg["checkpoint_every"])
+
+    @classmethod
+    def for_base(cls, pretrain: dict) -> "Recipe":
+        """A tiny base policy trained natively (`backbones.<name>.pretrain`), in fp32."""
+        return cls(steps=pretrain["steps"], lr=pretrain["lr"], weight_decay=pretrain.get("weight_decay", 0.0),
+                   micro=pretrain["batch"], seed=pretrain["seed"], checkpoint_every=pretrain.get("checkpoint_every"))
+
+
+@dataclasses.dataclass
+class Fitted:
+    losses: list[float]    # mean loss of each optimizer step
+    resumed_from: int      # the step a checkpoint was restored at (0: from scratch)
+    wall_s: float          # this process's training time
+
+
+def fit(policy, preprocessor, windows, recipe: Recipe, device: str, checkpoints: Path | None = None,
+        vision=None, grids=None, progress=lambda it, desc: it, log=print) -> Fitted:
+    """Train the parameters of `policy` that require grad on `windows` (a WindowDataset).
+
+    `grids`: a GridCache / ConstantGrid whose encoder grids `vision` (the cell's GraftedVision)
+    uses instead of running its encoder, or None. `checkpoints`: the folder to checkpoint into
+    and resume from (None, or a recipe without `checkpoint_every`: neither)."""
+    params = [p for p in policy.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=recipe.lr, weight_decay=recipe.weight_decay, betas=tuple(recipe.betas))
+    scaler = grad_scaler(device, recipe.precision)
+    ckpt = Checkpointer(checkpoints) if checkpoints is not None and recipe.checkpoint_every else None
+    start, losses = ckpt.restore(policy, opt, scaler) if ckpt else (0, [])
+    if start:
+        log(f"resuming at step {start}/{recipe.steps} from {ckpt.latest().name}")
+    micro, accum = recipe.micro, recipe.accumulation
+    policy.train()
+    t0 = time.perf_counter()
+    for step in progress(range(start, recipe.steps), "train"):
+        picks = [int(i) for i in batch_indices(recipe.seed, len(windows), step, micro * accum)]
+        opt.zero_grad(set_to_none=True)
+        step_loss = 0.0
+        for m in range(accum):
+            part = picks[m * micro:(m + 1) * micro]
+            batch = preprocessor(collate([windows[i] for i in part]))
+            cached = (vision.precomputed(grids.per_camera([int(windows.starts[i]) for i in part]))
+                      if grids is not None else contextlib.nullcontext())
+            with cached, autocast(device, recipe.precision):
+                loss, _ = policy.forward(batch)
+            scaler.scale(loss / accum).backward()
+            step_loss += loss.item() / accum
+        scaler.step(opt)
+        scaler.update()
+        losses.append(step_loss)
+        if ckpt and ((step + 1) % recipe.checkpoint_every == 0 or step + 1 == recipe.steps):
+            ckpt.save(step + 1, policy, opt, scaler, losses)
+    return Fitted(losses, start, round(time.perf_counter() - t0, 3))
 
 
 class Checkpointer:
-    def __init__(self, folder: Path):
-        self.folder = folder
-        folder.mkdir(parents=True, exist_ok=True)
+    """Resume state in safetensors + JSON (see the module docstring); the newest checkpoint only."""
 
-    def save(self, step: int, policy, opt, losses: list) -> None:
+    TRAINABLE, OPTIMIZER, RNG, STATE = "trainable.safetensors", "optimizer.safetensors", "rng.safetensors", "state.json"
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def save(self, step: int, policy, opt, scaler, losses: list) -> None:
         from safetensors.torch import save_file
         tmp = self.folder / f".step-{step}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
-        save_file(trainable_state(policy), tmp / "trainable.safetensors")
-        torch.save({"optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state(),
-                    "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-                    "step": step, "losses": losses}, tmp / "state.pt")
+        save_file(trainable_state(policy), tmp / self.TRAINABLE)
+        tensors, optimizer = _split_optimizer_state(opt.state_dict())
+        save_file(tensors, tmp / self.OPTIMIZER)
+        save_file(_rng_state(), tmp / self.RNG)
+        (tmp / self.STATE).write_text(json.dumps({"step": step, "losses": losses, "optimizer": optimizer,
+                                                  "grad_scaler": scaler.state_dict()}, sort_keys=True))
         final = self.folder / f"step-{step:07d}"
         shutil.rmtree(final, ignore_errors=True)
-        os.replace(tmp, final)  # a checkpoint is complete or absent, never half-written
+        os.replace(tmp, final)  # a checkpoint folder is complete or absent, never half-written
         for old in sorted(self.folder.glob("step-*"))[:-1]:  # keep the newest only
             shutil.rmtree(old)
 
@@ -74,61 +159,64 @@ class Checkpointer:
         done = sorted(self.folder.glob("step-*"))
         return done[-1] if done else None
 
-    def restore(self, policy, opt) -> tuple[int, list]:
+    def restore(self, policy, opt, scaler) -> tuple[int, list]:
         from safetensors.torch import load_file
         ckpt = self.latest()
         if ckpt is None:
             return 0, []
-        state = torch.load(ckpt / "state.pt", weights_only=False)
+        state = json.loads((ckpt / self.STATE).read_text())
         params = dict(policy.named_parameters())
-        for name, value in load_file(ckpt / "trainable.safetensors").items():
+        for name, value in load_file(ckpt / self.TRAINABLE).items():
             params[name].data.copy_(value)
-        opt.load_state_dict(state["optimizer"])
-        torch.set_rng_state(state["torch_rng"])
-        if state["cuda_rng"] is not None:
-            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        opt.load_state_dict(_join_optimizer_state(load_file(ckpt / self.OPTIMIZER), state["optimizer"],
+                                                  opt.state_dict()["param_groups"]))
+        if state["grad_scaler"]:
+            scaler.load_state_dict(state["grad_scaler"])
+        _set_rng_state(load_file(ckpt / self.RNG))
         return state["step"], state["losses"]
 
 
-def train(built, data: CellData, tokens, cfg: dict, batch_cfg: dict, seed: int, scratch: Path, device: str,
-          progress=lambda it, desc: it, log=print) -> dict:
-    """Run the recipe; `tokens` is a TokenCache / ConstantTokens for cached cells, else None."""
-    policy, pre = built.policy, built.preprocessor
-    opt_cfg = cfg["optimizer"]
-    params = [p for p in policy.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=opt_cfg["lr"], weight_decay=opt_cfg["weight_decay"], betas=tuple(opt_cfg["betas"]))
-    micro, accum = batch_cfg["micro"], batch_cfg["accumulation"]
-    steps, every = cfg["steps"], cfg["checkpoint_every"]
-    ckpt = Checkpointer(scratch / "checkpoints")
-    start, losses = ckpt.restore(policy, opt)
-    if start:
-        log(f"resuming at step {start}/{steps} from {ckpt.latest().name}")
-    windows = data.windows("train")
-    vision = built.vision
-    policy.train()
-    t0 = time.perf_counter()
-    for step in progress(range(start, steps), "train"):
-        picks = batch_indices(seed, len(windows), step, micro * accum)
-        opt.zero_grad(set_to_none=True)
-        step_loss = 0.0
-        for m in range(accum):
-            items = [windows[int(i)] for i in picks[m * micro:(m + 1) * micro]]
-            batch = pre(collate(items))
-            frames = [int(windows.starts[int(i)]) for i in picks[m * micro:(m + 1) * micro]]
-            cached = vision.precomputed(tokens.per_camera(frames)) if tokens is not None else contextlib.nullcontext()
-            with cached, autocast(device):
-                loss, _ = policy.forward(batch)
-            (loss / accum).backward()
-            step_loss += loss.item() / accum
-        opt.step()
-        losses.append(step_loss)
-        if (step + 1) % every == 0 or step + 1 == steps:
-            ckpt.save(step + 1, policy, opt, losses)
-    return {"losses": losses, "steps": steps, "resumed_from": start, "train_wall_s": round(time.perf_counter() - t0, 3),
-            **peak_memory_mb()}
+def _split_optimizer_state(sd: dict) -> tuple[dict[str, torch.Tensor], dict]:
+    """An optimizer state_dict -> ({"<param>/<name>": tensor}, JSON: param groups and non-tensor state)."""
+    tensors, scalars = {}, {}
+    for index, per_param in sd["state"].items():
+        for name, value in per_param.items():
+            if isinstance(value, torch.Tensor):
+                tensors[f"{index}/{name}"] = value.detach().cpu().clone().contiguous()
+            else:
+                scalars.setdefault(str(index), {})[name] = value
+    return tensors, {"param_groups": sd["param_groups"], "scalars": scalars}
+
+
+def _join_optimizer_state(tensors: dict[str, torch.Tensor], doc: dict, current_groups: list[dict]) -> dict:
+    state: dict[int, dict] = {}
+    for key, value in tensors.items():
+        index, name = key.split("/", 1)
+        state.setdefault(int(index), {})[name] = value
+    for index, values in doc["scalars"].items():
+        state.setdefault(int(index), {}).update(values)
+    # JSON has no tuples: give each group value back the type the optimizer built it with (betas)
+    groups = [{k: tuple(v) if isinstance(mine.get(k), tuple) else v for k, v in saved.items()}
+              for saved, mine in zip(doc["param_groups"], current_groups)]
+    return {"state": state, "param_groups": groups}
+
+
+def _rng_state() -> dict[str, torch.Tensor]:
+    out = {"torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        out.update({f"cuda/{i}": s for i, s in enumerate(torch.cuda.get_rng_state_all())})
+    return out
+
+
+def _set_rng_state(saved: dict[str, torch.Tensor]) -> None:
+    torch.set_rng_state(saved["torch"])
+    cuda = [saved[k] for k in sorted((k for k in saved if k.startswith("cuda/")), key=lambda k: int(k.split("/")[1]))]
+    if cuda:
+        torch.cuda.set_rng_state_all(cuda)
 
 
 def save_result(built, out: Path, summary: dict) -> None:
+    """A train artifact: the trained tensors, the graft, and the (deterministic) run summary."""
     from safetensors.torch import save_file
     save_file(trainable_state(built.policy), out / "trainable.safetensors")
     (out / "graft.json").write_text(json.dumps(built.spec.to_dict(), indent=1, sort_keys=True))

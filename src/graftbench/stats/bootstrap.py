@@ -56,10 +56,11 @@ def intervals(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.n
     return lo, hi
 
 
-def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, level: float = 0.95,
-                          pairs: tuple = (("siglip_base", "dinov2_small"),)) -> dict:
+def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, pairs: list[tuple[str, str]],
+                          level: float = 0.95) -> dict:
     """Per validation set (backbone, suite): 95% intervals of every P1 cell's seed-mean MSE and of
-    the differences `a - b` for `pairs`, all from one shared episode resample (jax, key `seed`)."""
+    the differences `a - b` for each encoder pair (a, b) of `pairs`, all from one shared episode
+    resample (jax, key `seed`)."""
     out = {}
     for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
         group = [r for r in rows if (r["backbone"], r["suite"]) == (backbone, suite) and r["protocol"] == "P1"
@@ -81,7 +82,7 @@ def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, level: fl
             if a in cell and b in cell:
                 diff = cell[a] - cell[b]
                 lo, hi = intervals(diff, level)
-                entry["differences"][f"{a}-{b}"] = {"lo": float(lo), "hi": float(hi),
+                entry["differences"][f"{a}-{b}"] = {"a": a, "b": b, "lo": float(lo), "hi": float(hi),
                                                     "share_a_lower": float((diff < 0).mean())}
         out[f"{backbone}/{suite}"] = entry
     return out

@@ -3,10 +3,12 @@
   cells      per (backbone, suite, encoder) P1 cell: is the run's seed mean within the released
              seed-noise band, |mean - released mean| <= BAND x released std?
   top1       per (backbone, suite): is the released top-1 encoder also this run's top-1?
-  stamps     every results row at the current freeze digest; the commits the rows came from;
-             the fetched data re-hashed against data_hashes/
+  stamps     (`graftbench verify --profile`, on the published log, whose lines carry the engine's
+             provenance: commit, describe, dirty, freeze_digest, exploratory) every row at the
+             current freeze digest; the commits the rows came from
+  data       the fetched data re-hashed against data_hashes/
 A smoke run is compared too, and fails the bands: its models are random-weight and its suites
-synthetic, so its numbers are not the paper's. The rows say so.
+synthetic, so its numbers are not the paper's. The caller says so (`caveat`), and the rows carry it.
 """
 from __future__ import annotations
 
@@ -28,14 +30,31 @@ def released_cells(values: dict[str, str]) -> dict[tuple, dict]:
     return out
 
 
-def compare(rows: list[dict], values: dict[str, str], profile: str) -> list[dict]:
+def random_weights(encoders: dict, backbones: dict) -> bool:
+    """From a profile's `encoders` and `backbones`: does any candidate encoder lack pretrained
+    weights, or is any backbone a locally generated (random-weight) variant?"""
+    from ..backbones import is_local_variant
+    from ..graft.encoders import NATIVE
+    return (any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != NATIVE.name)
+            or any(is_local_variant(name, cfg.get("variant")) for name, cfg in backbones.items()))
+
+
+def compare(rows: list[dict], values: dict[str, str], profile: str, source: str | None = None,
+            caveat: str | None = None) -> list[dict]:
+    """`source`: the results' name as rows cite it (default results/<profile>/runs.jsonl);
+    `caveat`: why the numbers are not expected to match, if they are not (e.g. random weights).
+    A caller that knows (the stats stage does, from its params) passes it; left None, it falls back
+    to naming every profile but `paper` as not expected to match."""
     summary = cell_summary([r for r in rows if r["protocol"] == "P1"])
     released = released_cells(values)
-    note = "" if profile == "paper" else f"profile {profile}: random weights / synthetic suites, not expected to match"
+    if caveat is None:
+        caveat = "" if profile == "paper" else f"profile {profile}: random weights / synthetic suites"
+    note = f"{caveat}, not expected to match" if caveat else ""
+    where = source or f"results/{profile}/runs.jsonl"
     out = []
     for (b, s, e), c in sorted(released.items()):
         mine = summary.get((b, s, e, "P1"))
-        row = {"id": f"result:{b}.{s}.{e}", "where": f"results/{profile}/runs.jsonl vs Table tab:main_results",
+        row = {"id": f"result:{b}.{s}.{e}", "where": f"{where} vs Table tab:main_results",
                "released": f"{c['mean']:.4f}", "tolerance": f"{BAND:g} sd = {BAND * c['std']:.4f}", "note": note}
         if mine is None:
             out.append({**row, "recomputed": "not run", "status": "fail"})
@@ -55,6 +74,7 @@ def compare(rows: list[dict], values: dict[str, str], profile: str) -> list[dict
 
 
 def stamp_checks(rows: list[dict], freeze_digest: str) -> dict:
+    """Provenance of the published log's lines (the engine joins it into each run.json row)."""
     describe = sorted({r.get("describe") or str(r.get("commit"))[:10] for r in rows})
     return {"rows": len(rows), "freeze_ok": sum(r.get("freeze_digest") == freeze_digest for r in rows),
             "commits": len({r.get("commit") for r in rows}), "describe": describe,

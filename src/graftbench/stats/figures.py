@@ -1,8 +1,10 @@
 """The report's figures (matplotlib, Agg): each saved as PNG and PDF, each naming its source.
 
 Every figure carries a footer and file metadata with the results it was drawn from (the results
-log's path, sha256 and row count), so a figure found on its own still says where it came from.
-Axes start at zero for MSE bars; error bars are the sample std over seeds.
+log's name, the row count and the sha256 of the cells' result rows), so a figure found on its own
+still says where it came from.
+Axes start at zero for MSE bars; error bars are the sample std over seeds. Encoders are labelled
+and coloured as their registry entries say (graft.encoders: `display`, `colour`).
 """
 from __future__ import annotations
 
@@ -13,10 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .latex import ENCODER_NAMES  # noqa: E402
-
-ENCODER_COLOURS = {"siglip_base": "#1f77b4", "dinov2_small": "#ff7f0e", "fastvit_sa12": "#2ca02c",
-                   "repvit_m1": "#d62728", "native": "#7f7f7f"}
+from ..graft.encoders import NATIVE, colour, display_name  # noqa: E402
 
 
 def save(fig, out: Path, name: str, source: str) -> list[str]:
@@ -46,7 +45,7 @@ def ranking_bars(cells: list[dict], out: Path, source: str) -> list[str]:
                 xs.append(i + (j - (len(encoders) - 1) / 2) * width)
                 ys.append(c["mean"])
                 err.append(c["std"] or 0)
-        ax.bar(xs, ys, width, yerr=err, capsize=2, label=ENCODER_NAMES.get(e, e), color=ENCODER_COLOURS.get(e))
+        ax.bar(xs, ys, width, yerr=err, capsize=2, label=display_name(e), color=colour(e))
     ax.set_xticks(range(len(groups)), [f"{b}\n{s}" for b, s in groups])
     ax.set_ylabel("validation action MSE")
     ax.set_ylim(bottom=0)
@@ -58,10 +57,11 @@ def native_vs_best(anchor: dict, out: Path, source: str) -> list[str]:
     keys = list(anchor)
     fig, ax = plt.subplots(figsize=(5, 3))
     xs = range(len(keys))
-    ax.bar([x - 0.2 for x in xs], [anchor[k]["native_mean"] for k in keys], 0.4, label="native",
-           color=ENCODER_COLOURS["native"])
+    ax.bar([x - 0.2 for x in xs], [anchor[k]["native_mean"] for k in keys], 0.4, label=NATIVE.display,
+           color=NATIVE.colour)
+    # the best grafted encoder differs per bar: matplotlib's first colour, not any one encoder's
     ax.bar([x + 0.2 for x in xs], [anchor[k]["best_grafted_mean"] or 0 for k in keys], 0.4, label="best grafted",
-           color=ENCODER_COLOURS["siglip_base"])
+           color="C0")
     ax.set_xticks(list(xs), [k.replace("/", "\n") for k in keys])
     ax.set_ylabel("validation action MSE")
     ax.set_ylim(bottom=0)
@@ -75,9 +75,9 @@ def latency_scatter(cells: list[dict], latency: dict, out: Path, source: str) ->
     fig, axes = plt.subplots(1, max(1, len(backbones)), figsize=(3.5 * max(1, len(backbones)), 3), squeeze=False)
     for ax, b in zip(axes[0], backbones):
         for c in (c for c in p1 if c["backbone"] == b):
-            ax.scatter(latency["encoders"][c["encoder"]]["latency_ms"], c["mean"], color=ENCODER_COLOURS.get(c["encoder"]),
+            ax.scatter(latency["encoders"][c["encoder"]]["latency_ms"], c["mean"], color=colour(c["encoder"]),
                        marker="o" if c["suite"] == "spatial" else "s",
-                       label=f"{ENCODER_NAMES.get(c['encoder'], c['encoder'])} ({c['suite']})")
+                       label=f"{display_name(c['encoder'])} ({c['suite']})")
         ax.set_title(b, fontsize=9)
         ax.set_xlabel(f"latency (ms, {latency['device']})", fontsize=7)
         ax.set_ylabel("validation action MSE")
@@ -91,7 +91,7 @@ def loss_curves(curves: dict[str, dict[str, list[float]]], out: Path, source: st
     fig, axes = plt.subplots(1, max(1, len(keys)), figsize=(3 * max(1, len(keys)), 2.8), squeeze=False)
     for ax, k in zip(axes[0], keys):
         for e, losses in sorted(curves[k].items()):
-            ax.plot(range(1, len(losses) + 1), losses, label=ENCODER_NAMES.get(e, e), color=ENCODER_COLOURS.get(e),
+            ax.plot(range(1, len(losses) + 1), losses, label=display_name(e), color=colour(e),
                     linewidth=1)
         ax.set_title(k, fontsize=8)
         ax.set_xlabel("optimizer step", fontsize=7)

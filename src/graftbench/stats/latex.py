@@ -2,11 +2,13 @@
 
 Each function takes what `stats.json` holds and returns one `table` environment; the report
 `\\input`s them from `generated/`. Missing cells (not run, e.g. under --only) print as a dash.
+Encoders are printed by their registry names (graft.encoders: `display`); which encoders and seed a
+table is about comes in as arguments (freeze.yaml's `study` block, passed by the stats stage).
 """
 from __future__ import annotations
 
-ENCODER_NAMES = {"siglip_base": "SigLIP-B/16", "dinov2_small": "DINOv2-S", "fastvit_sa12": "FastViT-SA12",
-                 "repvit_m1": "RepViT-M1", "native": "native"}
+from ..graft.encoders import display_name
+
 BACKBONE_NAMES = {"smolvla": "SmolVLA", "pi05": r"$\pi_{0.5}$"}
 
 
@@ -33,13 +35,17 @@ def tabular(columns: str, header: list[str], rows: list[list[str]], caption: str
             f"\\bottomrule\n\\end{{tabular}}\n\\end{{table}}\n")
 
 
+def _enc(name: str | None) -> str:
+    return _esc(display_name(name))
+
+
 def _cell(key: str) -> tuple[str, str]:
     backbone, suite = key.split("/")[:2]
     return BACKBONE_NAMES.get(backbone, backbone), suite
 
 
 def main_table(cells: list[dict]) -> str:
-    rows = [[BACKBONE_NAMES.get(c["backbone"], c["backbone"]), c["suite"], ENCODER_NAMES.get(c["encoder"], c["encoder"]),
+    rows = [[BACKBONE_NAMES.get(c["backbone"], c["backbone"]), c["suite"], _enc(c["encoder"]),
              fmt(c["mean"]), fmt(c["std"]), str(c["n"]), fmt(c["delta_vs_best"], signed=True)]
             for c in cells if c["protocol"] == "P1"]
     return tabular("lllrrrr", ["Backbone", "Suite", "Encoder", "MSE mean", "std", "$n$", r"$\Delta$ best"], rows,
@@ -47,16 +53,17 @@ def main_table(cells: list[dict]) -> str:
                    "tab:gen_main")
 
 
-def directional_table(directional: dict, effects: dict) -> str:
+def directional_table(directional: dict, effects: dict, pair: tuple[str, str]) -> str:
+    a, b = pair
     rows = []
     for k, v in directional.items():
         e = effects.get(k) or {}
-        rows.append([*_cell(k), str(len(v["seeds"])), str(v["siglip_base_lower"]), str(v["dinov2_small_lower"]),
+        rows.append([*_cell(k), str(len(v["seeds"])), str(v[f"{a}_lower"]), str(v[f"{b}_lower"]),
                      fmt(e.get("cohen_d"), 2, True), fmt(e.get("paired_t"), 2, True)])
-    return tabular("llrrrrr", ["Backbone", "Suite", "seeds", "SigLIP lower", "DINOv2 lower", "Cohen's $d$",
+    return tabular("llrrrrr", ["Backbone", "Suite", "seeds", f"{_enc(a)} lower", f"{_enc(b)} lower", "Cohen's $d$",
                                "paired $t$"], rows,
-                   "Seed-level direction of the SigLIP vs DINOv2 comparison, with Cohen's $d$ (pooled sd) and the "
-                   "paired $t$ over shared seeds: descriptive only, not significance tests at these seed counts.",
+                   f"Seed-level direction of the {_enc(a)} vs {_enc(b)} comparison, with Cohen's $d$ (pooled sd) and "
+                   "the paired $t$ over shared seeds: descriptive only, not significance tests at these seed counts.",
                    "tab:gen_directional")
 
 
@@ -86,7 +93,7 @@ def confound_table(confounds: dict, latency_device: str) -> str:
 
 
 def latency_table(latency: dict, imagenet: dict) -> str:
-    rows = [[ENCODER_NAMES.get(e, e), fmt(v["params_m"], 2), fmt(imagenet.get(e), 2), fmt(v["latency_ms"], 2)]
+    rows = [[_enc(e), fmt(v["params_m"], 2), fmt(imagenet.get(e), 2), fmt(v["latency_ms"], 2)]
             for e, v in latency["encoders"].items()]
     return tabular("lrrr", ["Encoder", "params (M)", "ImageNet top-1", "latency (ms)"], rows,
                    f"Encoder properties; latency is the median of {latency['iterations']} batch-1 "
@@ -95,22 +102,23 @@ def latency_table(latency: dict, imagenet: dict) -> str:
 
 
 def native_table(anchor: dict) -> str:
-    rows = [[*_cell(k), fmt(v["native_mean"]), ENCODER_NAMES.get(v["best_encoder"], v["best_encoder"] or "--"),
+    rows = [[*_cell(k), fmt(v["native_mean"]), _enc(v["best_encoder"]),
              fmt(v["best_grafted_mean"]), fmt(v["grafted_minus_native"], signed=True)] for k, v in anchor.items()]
     return tabular("llrlrr", ["Backbone", "Suite", "native", "best grafted", "MSE", "grafted $-$ native"], rows,
                    "The unmodified policy (native tower and connector, same recipe) next to the best grafted encoder.",
                    "tab:gen_native")
 
 
-def sanity_table(gaps: dict) -> str:
-    rows = [[*_cell(k), fmt(v["siglip_base"]), fmt(v["zero_image"]), fmt(v["shuffled_image"]),
+def sanity_table(gaps: dict, encoder: str, seed: int) -> str:
+    """`gaps` from the controls stage; `encoder` and `seed` name its reference cell (study.controls)."""
+    rows = [[*_cell(k), fmt(v["P1"]), fmt(v["zero_image"]), fmt(v["shuffled_image"]),
              fmt(v["native_through_interface"]), pct(v["vision_gap"]), pct(v["shuffle_gap"]), pct(v["wrapper_gap"])]
             for k, v in gaps.items()]
-    return tabular("llrrrrrrr", ["Backbone", "Suite", "SigLIP", "zero", "shuffled", "native-thr.", "vision gap",
+    return tabular("llrrrrrrr", ["Backbone", "Suite", _enc(encoder), "zero", "shuffled", "native-thr.", "vision gap",
                                  "shuffle gap", "wrapper gap"], rows,
-                   "Sanity controls at seed 42: zero-image and shuffled-image SigLIP, and the native tower through "
-                   "the interface; gaps relative to SigLIP P1 (vision, shuffle) and to the seed-42 native policy "
-                   "(wrapper).", "tab:gen_sanity")
+                   f"Sanity controls at seed {seed}: zero-image and shuffled-image {_enc(encoder)}, and the native "
+                   f"tower through the interface; gaps relative to {_enc(encoder)} P1 (vision, shuffle) and to the "
+                   f"seed-{seed} native policy (wrapper).", "tab:gen_sanity")
 
 
 def pairs_table(pairs: dict, protocol: str, partner: str, caption: str, label: str) -> str:
@@ -119,7 +127,7 @@ def pairs_table(pairs: dict, protocol: str, partner: str, caption: str, label: s
         backbone, suite, encoder = k.split("/")
         a, b = v[protocol], v[partner]
         rel = None if a is None or b is None else (a - b) / b
-        rows.append([BACKBONE_NAMES.get(backbone, backbone), suite, ENCODER_NAMES.get(encoder, encoder), fmt(b), fmt(a),
+        rows.append([BACKBONE_NAMES.get(backbone, backbone), suite, _enc(encoder), fmt(b), fmt(a),
                      pct(rel), fmt(None if v[f"{protocol}_trainable"] is None else v[f"{protocol}_trainable"] / 1e6, 2)])
     return tabular("lllrrrr", ["Backbone", "Suite", "Encoder", _esc(partner), _esc(protocol), "change",
                                "trainable (M)"], rows, caption, label)
@@ -128,8 +136,8 @@ def pairs_table(pairs: dict, protocol: str, partner: str, caption: str, label: s
 def bootstrap_table(boot: dict) -> str:
     rows = []
     for k, v in boot.items():
-        for name, d in v["differences"].items():
-            rows.append([*_cell(k), _esc(name.replace("siglip_base", "SigLIP").replace("dinov2_small", "DINOv2")),
+        for d in v["differences"].values():
+            rows.append([*_cell(k), f"{_enc(d['a'])} $-$ {_enc(d['b'])}",
                          f"[{d['lo']:+.4f}, {d['hi']:+.4f}]", f"{d['share_a_lower']:.2f}", str(v["episodes"])])
     return tabular("lllrrr", ["Backbone", "Suite", "difference", "95\\% interval", "share $<0$", "episodes"], rows,
                    "Paired bootstrap over validation episodes (one shared resample per validation set): interval of "
@@ -138,7 +146,7 @@ def bootstrap_table(boot: dict) -> str:
 
 
 def seeds_table(suff: dict) -> str:
-    rows = [[*_cell(k), ENCODER_NAMES.get(v["top1"], v["top1"]), ENCODER_NAMES.get(v["runner_up"], v["runner_up"]),
+    rows = [[*_cell(k), _enc(v["top1"]), _enc(v["runner_up"]),
              fmt(v["gap"]), fmt(v.get("pooled_std")), str(v.get("seeds_now", "--")), str(v["seeds_needed"] or "--")]
             for k, v in suff.items()]
     return tabular("llllrrrr", ["Backbone", "Suite", "top-1", "runner-up", "gap", "seed std", "seeds", "needed"], rows,
@@ -146,13 +154,15 @@ def seeds_table(suff: dict) -> str:
                    "($n \\ge 2(2s/\\Delta)^2$, $s$ the pooled cross-seed std).", "tab:gen_seeds")
 
 
-def verification_table(claims: dict, comparison: dict | None, stamps: dict) -> str:
+def verification_table(claims: dict, comparison: dict | None, results: dict) -> str:
+    """`results`: {rows, exploratory, data_ok} of the results used (their provenance -- commit, freeze
+    digest -- is in the published results log and checked by `graftbench verify --profile`)."""
     rows = [["released claims recomputed", f"{claims['pass']} pass, {claims['fail']} fail"]]
     for cid in claims["failed"]:
         rows.append([r"\quad finding: " + _esc(cid), "fails"])
-    rows.append(["results rows with current freeze digest", f"{stamps['freeze_ok']}/{stamps['rows']}"])
-    rows.append(["results rows at one commit", f"{stamps['commits']} commit(s): {_esc(', '.join(stamps['describe']))}"])
-    rows.append(["data digests match data\\_hashes/", "yes" if stamps["data_ok"] else "no"])
+    rows.append(["results rows used", str(results["rows"])])
+    rows.append(["exploratory cells among them", "yes" if results["exploratory"] else "none"])
+    rows.append(["data digests match data\\_hashes/", "yes" if results["data_ok"] else "no"])
     if comparison is not None:
         rows.append(["cells within released seed-noise band", f"{comparison['within']}/{comparison['compared']}"])
         rows.append(["top-1 encoder reproduced", f"{comparison['top1_reproduced']}/{comparison['top1_compared']}"])

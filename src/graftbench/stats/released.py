@@ -18,6 +18,8 @@ from typing import Any, Callable
 
 import yaml
 
+from .ranks import average_ranks, kendall, permutation_p, spearman
+
 DEFAULT = Path(__file__).resolve().parents[3] / "paper" / "released.yaml"
 MAX_CORNERS = 1 << 10
 
@@ -53,39 +55,9 @@ def _is_number(text: str) -> bool:
 
 
 # ---- the recomputations --------------------------------------------------------------------
-def _ranks(xs: list[float]) -> list[float]:
-    order = sorted(range(len(xs)), key=lambda i: xs[i])
-    ranks = [0.0] * len(xs)
-    i = 0
-    while i < len(order):  # average ranks for ties
-        j = i
-        while j + 1 < len(order) and xs[order[j + 1]] == xs[order[i]]:
-            j += 1
-        for k in range(i, j + 1):
-            ranks[order[k]] = (i + j) / 2 + 1
-        i = j + 1
-    return ranks
-
-
-def spearman(a: list[float], b: list[float]) -> float:
-    ra, rb = _ranks(a), _ranks(b)
-    ma, mb = sum(ra) / len(ra), sum(rb) / len(rb)
-    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
-    return cov / math.sqrt(sum((x - ma) ** 2 for x in ra) * sum((y - mb) ** 2 for y in rb))
-
-
-def kendall(a: list[float], b: list[float]) -> float:
-    n = len(a)
-    s = sum(math.copysign(1, (a[i] - a[j]) * (b[i] - b[j])) if (a[i] - a[j]) * (b[i] - b[j]) else 0
-            for i in range(n) for j in range(i + 1, n))
-    return s / (n * (n - 1) / 2)
-
-
 def perm_p_greater(a: list[float], b: list[float]) -> float:
     """Exact one-sided permutation p: the share of all n! orderings of b with rho >= observed."""
-    observed = spearman(a, b)
-    perms = list(itertools.permutations(b))
-    return sum(spearman(a, list(p)) >= observed - 1e-12 for p in perms) / len(perms)
+    return permutation_p(a, b)["p_one_sided_greater"]
 
 
 def binom_two_sided(k: int, n: int) -> float:
@@ -129,7 +101,7 @@ FUNCS: dict[str, Callable[..., Any]] = {
     "kendall": lambda *xs: kendall(*_half(xs)),
     "perm_p_greater": lambda *xs: perm_p_greater(*_half(xs)),
     # confound: rho(confound value, grafting rank) with rank 1 = lowest MSE
-    "spearman_rank": lambda *xs: spearman(list(_half(xs)[0]), _ranks(list(_half(xs)[1]))),
+    "spearman_rank": lambda *xs: spearman(list(_half(xs)[0]), average_ranks(list(_half(xs)[1]))),
 }
 
 

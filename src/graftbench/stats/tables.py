@@ -1,27 +1,26 @@
-"""Statistics of the study from the results rows only (runs.jsonl); nothing is recomputed from models.
+"""Statistics of the study from the cells' results rows only (run.json); nothing is recomputed from models.
 
   cell_summary        per (backbone, suite, encoder, protocol): mean, sample std (ddof 1), n, delta vs best
-  directional         SigLIP vs DINOv2 per (backbone, suite): seeds in each direction
+  directional         the headline pair (freeze.yaml study.headline_pair) per (backbone, suite): seeds in
+                      each direction
   rank_correlation    cross-backbone Spearman rho / Kendall tau over the common encoders, with exact
-                      permutation p-values over all N! orderings, one-sided (rho >= observed) and
-                      two-sided (|rho| >= |observed|), labelled
+                      permutation p-values over all N! orderings (stats.ranks.permutation_p)
   top1_transfer       the non-reliable-transfer event: a different top-1, or a top-1 that is not the
                       same at every seed of the large backbone
   effect_sizes        Cohen's d and the paired t over shared seeds -- descriptive only
   confounds           Spearman between each encoder's params / ImageNet top-1 / latency and its
                       grafting rank (rank 1 = lowest mean MSE)
   native_anchor       native policy vs best grafted encoder per (backbone, suite)
-  protocol_pairs      P2 (LoRA) and pooling-head cells next to their P1 / average-pool partners
+  protocol_pairs      P2 (LoRA) and pooling-head cells next to their P1 / average-pool partners, at one seed
   seed_sufficiency    seeds per encoder for the top-1 gap to clear cross-seed noise
 """
 from __future__ import annotations
 
-import itertools
 import math
 import statistics
 from collections import defaultdict
 
-from .released import _ranks, kendall, spearman
+from .ranks import average_ranks, kendall, permutation_p, spearman
 
 
 def _key(r):
@@ -46,7 +45,8 @@ def cell_summary(rows: list[dict], metric: str = "val_mse") -> dict:
     return out
 
 
-def directional(rows: list[dict], a: str = "siglip_base", b: str = "dinov2_small", metric: str = "val_mse") -> dict:
+def directional(rows: list[dict], a: str, b: str, metric: str = "val_mse") -> dict:
+    """P1 encoders `a` vs `b` per (backbone, suite): over their shared seeds, how often each is lower."""
     per = defaultdict(dict)
     for r in rows:
         if r["protocol"] == "P1" and r["encoder"] in (a, b):
@@ -57,16 +57,6 @@ def directional(rows: list[dict], a: str = "siglip_base", b: str = "dinov2_small
         a_wins = [s for s in shared if seeds[s][a] < seeds[s][b]]
         out[cell] = {"seeds": shared, f"{a}_lower": len(a_wins), f"{b}_lower": len(shared) - len(a_wins)}
     return out
-
-
-def permutation_p(x: list[float], y: list[float]) -> dict:
-    """Exact permutation p-values of Spearman's rho over all len(y)! orderings of y."""
-    observed = spearman(x, y)
-    rhos = [spearman(x, list(p)) for p in itertools.permutations(y)]
-    eps = 1e-12
-    return {"rho": observed, "orderings": len(rhos),
-            "p_one_sided_greater": sum(r >= observed - eps for r in rhos) / len(rhos),
-            "p_two_sided": sum(abs(r) >= abs(observed) - eps for r in rhos) / len(rhos)}
 
 
 def rank_correlation(summary: dict, suite: str, small: str = "smolvla", large: str = "pi05") -> dict | None:
@@ -119,7 +109,7 @@ def p1_means(summary: dict, backbone: str, suite: str) -> dict[str, float]:
 def grafting_ranks(means: dict[str, float]) -> dict[str, float]:
     """Rank 1 = lowest MSE (ties share the average rank)."""
     names = sorted(means)
-    return dict(zip(names, _ranks([means[n] for n in names])))
+    return dict(zip(names, average_ranks([means[n] for n in names])))
 
 
 def confounds(summary: dict, meta: dict[str, dict]) -> dict:
@@ -150,7 +140,7 @@ def native_anchor(summary: dict) -> dict:
     return out
 
 
-def protocol_pairs(rows: list[dict], protocol: str, partner: str, seed: int = 42) -> dict:
+def protocol_pairs(rows: list[dict], protocol: str, partner: str, seed: int) -> dict:
     """Seed-`seed` cells of `protocol` next to the same cell under `partner` (e.g. P2 vs P1)."""
     index = {(r["backbone"], r["suite"], r["encoder"], r["protocol"], r["seed"]): r for r in rows}
     out = {}

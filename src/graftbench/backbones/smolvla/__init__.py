@@ -2,14 +2,15 @@
 from __future__ import annotations
 
 from ..base import Built, GraftSpec, construct
-from ..features import Features, stats_tensors
+from ..features import Features, norm_stats_tensors
 from .configuration import RELEASED, VARIANTS, native_resolution, vlm_dir
 from .modeling import ADAPTER, GraftedSmolVLAPolicy
 
 UNIFIED_RESOLUTION = 224
+LOCAL_VARIANTS = tuple(VARIANTS)  # random weights, generated here
 
 
-def build(variant: str, graft, features: Features, stats=None, device: str = "cpu") -> Built:
+def build(variant: str, graft, features: Features, norm_stats=None, device: str = "cpu") -> Built:
     """`variant`: 'tiny' / 'real500m' (local, random weights) or a released checkpoint id/folder."""
     from lerobot.policies.smolvla import SmolVLAConfig, make_smolvla_pre_post_processors
     spec = GraftSpec.from_dict(graft)
@@ -20,8 +21,8 @@ def build(variant: str, graft, features: Features, stats=None, device: str = "cp
     local = (SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
              if variant in VARIANTS else None)
     policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
-    pre, post = make_smolvla_pre_post_processors(config, dataset_stats=stats_tensors(stats))
+    pre, post = make_smolvla_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)
 
 
-__all__ = ["ADAPTER", "GraftedSmolVLAPolicy", "RELEASED", "VARIANTS", "build", "vlm_dir"]
+__all__ = ["ADAPTER", "GraftedSmolVLAPolicy", "LOCAL_VARIANTS", "RELEASED", "VARIANTS", "build", "vlm_dir"]

@@ -1,4 +1,4 @@
-"""Encoder feature cache: each frame's frozen-encoder grid, computed once and reused.
+"""Encoder grid cache: each frame's frozen-encoder output grid, computed once and reused.
 
 The encoder is frozen and its preprocessing deterministic, so the encoder's output grid is a
 function of the frame alone. The `features` stage computes it once per (encoder, normalisation,
@@ -14,7 +14,7 @@ Cannot use it, and say so: shuffled-image (a fresh permutation every step), P2 (
 trains), native and native-through-interface (the tower belongs to the backbone checkpoint;
 not cached).
 
-Layout: grid.npy (frames, cameras, C, h, w) float32, frames.npy (frame indices), tokens.json.
+Layout: grid.npy (frames, cameras, C, h, w) float32, frames.npy (frame indices), grid.json.
 """
 from __future__ import annotations
 
@@ -60,15 +60,15 @@ def compute(vision, cache, frames: np.ndarray, out: Path, batch: int = 16, progr
     grids.flush()
     np.save(out / "frames.npy", frames.astype(np.int64))
     meta = {"cameras": cameras, "grid_shape": list(grids.shape[2:]), "frames": int(len(frames))}
-    (out / "tokens.json").write_text(json.dumps(meta, indent=1))
+    (out / "grid.json").write_text(json.dumps(meta, indent=1))
     return meta
 
 
-class TokenCache:
+class GridCache:
     """Lookup of cached encoder grids by frame index, for one (encoder, suite)."""
 
     def __init__(self, folder: Path):
-        self.meta = json.loads((folder / "tokens.json").read_text())
+        self.meta = json.loads((folder / "grid.json").read_text())
         self.grids = np.load(folder / "grid.npy", mmap_mode="r")
         frames = np.load(folder / "frames.npy")
         self.row = {int(f): i for i, f in enumerate(frames)}
@@ -80,11 +80,12 @@ class TokenCache:
         return [block[:, c] for c in range(block.shape[1])]
 
 
-class ConstantTokens:
-    """Zero-image control: the encoder sees the same all-zero image every time."""
+class ConstantGrid:
+    """Zero-image control: the encoder sees the same all-zero image every time, so its grid is one constant."""
 
     def __init__(self, vision, image_size: int, cameras: int):
-        self.grid = vision.grid_features(torch.zeros(1, 3, image_size, image_size)).float()  # zeroed by the control
+        where = next(vision.parameters()).device
+        self.grid = vision.grid_features(torch.zeros(1, 3, image_size, image_size, device=where)).float()  # zeroed by the control
         self.cameras = cameras
 
     def per_camera(self, frames) -> list[torch.Tensor]:

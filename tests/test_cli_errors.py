@@ -1,0 +1,236 @@
+"""Bad input to every command is one line on stderr ("graftbench: ...") and the exit code of its
+class (docs/errors.md), never a traceback. Status / dry-run level only: nothing trains."""
+from __future__ import annotations
+
+import errno
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import yaml
+
+from graftbench import cli
+from graftbench.engine.errors import ConfigError, FreezeViolation, GraftbenchError, StoreError
+
+ROOT = Path(__file__).resolve().parents[1]
+CELL = "backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P1"
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    """A copy of the repository's declarations (no src/: the installed package runs)."""
+    root = tmp_path_factory.mktemp("repo")
+    for name in ("pipeline.yaml", "freeze.yaml"):
+        shutil.copy(ROOT / name, root / name)
+    for name in ("profiles", "paper", "data_hashes", "stages"):
+        shutil.copytree(ROOT / name, root / name, ignore=shutil.ignore_patterns("__pycache__"))
+    smoke = yaml.safe_load((root / "profiles" / "smoke.yaml").read_text())
+    smoke["train"]["stepz"] = smoke["train"].pop("steps")
+    smoke["name"] = "stepz"
+    (root / "profiles" / "stepz.yaml").write_text(yaml.safe_dump(smoke))
+    return root
+
+
+def graftbench(repo: Path, *argv: str, where: bool = True) -> subprocess.CompletedProcess:
+    places = ["--root", str(repo), "--store", str(repo / "store"), "--results", str(repo / "results")] if where else []
+    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", *argv, *places], capture_output=True, text=True,
+                          timeout=120, cwd=repo)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
+def one_line(proc: subprocess.CompletedProcess, code: int) -> str:
+    """The error line, checked: the exit code, one `graftbench:` line, and it is the last one."""
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("graftbench:")]
+    assert len(lines) == 1 and proc.stderr.rstrip().endswith(lines[0]), proc.stderr
+    return lines[0]
+
+
+# ---- through the command line --------------------------------------------------------------
+@pytest.mark.parametrize("verb", ["run", "status"])
+def test_unknown_stage_lists_the_stages(repo, verb):
+    line = one_line(graftbench(repo, verb, "trian"), 2)
+    assert "unknown stage 'trian'" in line and "did you mean 'train'?" in line
+    assert "fetch" in line and "evaluate" in line
+
+
+def test_unknown_profile_lists_the_profiles(repo):
+    line = one_line(graftbench(repo, "dag", "--profile", "nope"), 2)
+    assert "no profile named 'nope'" in line and "smoke" in line and "paper" in line
+
+
+def test_set_with_a_wrong_type_names_the_field(repo):
+    line = one_line(graftbench(repo, "status", "--set", "train.steps=many"), 2)
+    assert "train.steps: must be an integer, got str 'many'" in line
+
+
+def test_set_without_equals_names_the_flag(repo):
+    line = one_line(graftbench(repo, "dag", "--set", "train.steps"), 2)
+    assert line.startswith("graftbench: --set: ") and "KEY=VALUE" in line
+
+
+def test_valid_set_is_accepted(repo):
+    proc = graftbench(repo, "status", "--set", "train.steps=100", "--set", "train.optimizer.lr=1e-3")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_misspelt_profile_key_is_unknown_with_a_suggestion(repo):
+    line = one_line(graftbench(repo, "status", "--profile", "stepz"), 2)
+    assert "stepz.yaml: train.stepz: unknown key; did you mean 'steps'?" in line
+
+
+def test_only_with_an_unknown_value(repo):
+    line = one_line(graftbench(repo, "run", "--dry-run", "--only", "encoder=nonexistent"), 2)
+    assert "--only" in line and "siglip_base" in line
+
+
+@pytest.mark.parametrize("argv, profile", [(["--only", "results"], "smoke"), (["--profile", "paper"], "paper")])
+def test_verify_results_before_any_run(repo, argv, profile):
+    line = one_line(graftbench(repo, "verify", *argv), 1)
+    assert "runs.jsonl" in line and f"run `graftbench run --profile {profile}` first" in line
+
+
+def test_verify_reads_the_released_numbers_of_the_root_in_use(tmp_path, repo):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for name in ("pipeline.yaml", "freeze.yaml"):
+        shutil.copy(repo / name, bare / name)
+    line = one_line(graftbench(bare, "verify", "--only", "claims"), 2)
+    assert str(bare / "paper" / "released.yaml") in line and "file not found" in line
+
+
+def test_inspect_an_unknown_cell(repo):
+    line = one_line(graftbench(repo, "inspect", "backbone=nope,protocol=P9"), 2)
+    assert "no evaluated run matches 'backbone=nope,protocol=P9'" in line and "graftbench status" in line
+
+
+def test_inspect_a_cell_not_evaluated_yet(repo):
+    line = one_line(graftbench(repo, "inspect", CELL), 1)
+    assert "not been evaluated yet" in line and f"graftbench run evaluate --only {CELL}" in line
+
+
+def test_hash_data_of_a_missing_folder(repo):
+    line = one_line(graftbench(repo, "hash-data", str(repo / "no_such_dataset"), where=False), 2)
+    assert "no_such_dataset: no such folder" in line
+
+
+def test_hash_data_with_bad_extra_json(repo):
+    line = one_line(graftbench(repo, "hash-data", str(repo / "paper"), "--extra", "{not json", where=False), 2)
+    assert line.startswith("graftbench: --extra: not valid JSON")
+
+
+def test_unusable_store_is_exit_4(repo):
+    blocker = repo / "a_file"
+    blocker.write_text("not a folder")
+    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", "status", "--root", str(repo),
+                           "--store", str(blocker / "store")], capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert "a_file" in one_line(proc, 4)
+
+
+def test_usage_errors_stay_argparse(repo):
+    proc = graftbench(repo, "run", "--workers", "0")
+    assert proc.returncode == 2 and "usage:" in proc.stderr and "at least 1" in proc.stderr
+
+
+# ---- main() on failures no input can provoke cheaply ---------------------------------------
+@pytest.mark.parametrize("exc, code, words", [
+    (OSError(errno.ENOSPC, "No space left on device", "/store/objects/ab/out/x.bin"), 4,
+     ["/store/objects/ab/out/x.bin", "No space left on device", "free space or point --store elsewhere"]),
+    (PermissionError(errno.EACCES, "Permission denied", "/store/refs"), 4, ["/store/refs", "Permission denied"]),
+    (KeyboardInterrupt(), 130, ["interrupted"]),
+    (FreezeViolation("cell seed=7 is not pre-registered"), 3, ["seed=7"]),
+    (StoreError("/store", "written by manifest format 1", "use a new store"), 4, ["manifest format 1"]),
+    (GraftbenchError("first line\n  second line"), 1, ["first line; second line"]),
+])
+def test_main_prints_one_line_and_the_exit_code(monkeypatch, capsys, exc, code, words):
+    def boom(args):
+        raise exc
+    monkeypatch.setattr(cli, "cmd_dag", boom)
+    assert cli.main(["dag"]) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("graftbench: "), err
+    for w in words:
+        assert w in err
+
+
+@pytest.mark.parametrize("text, value", [("train.steps=500", 500), ("train.optimizer.lr=1e-4", 1e-4),
+                                         ("data.source=", None), ("x.betas=[0.9, 0.99]", [0.9, 0.99]),
+                                         ("x.flag=true", True), ("x.name=a=b", "a=b")])
+def test_set_values_are_yaml(text, value):
+    assert cli.parse_sets([text]) == [(text.split("=", 1)[0], value)]
+
+
+# ---- inspect_run's own errors --------------------------------------------------------------
+def _mcap(path: Path, episodes=(3, 5)) -> Path:
+    from graftbench.recipe import mcap_log
+    preds = [{"window": i, "episode_index": e, "frame_index": i, "pred": [[0.1, 0.2]], "gt": [[0.0, 0.0]],
+              "is_pad": [False]} for e in episodes for i in range(4)]
+    mcap_log.write(path, [1.0, 0.5], preds, fps=10)
+    return path
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "missing"])
+def test_a_damaged_mcap_is_one_store_error(tmp_path, damage):
+    from graftbench.inspect_run import read_log
+    path = _mcap(tmp_path / "run.mcap")
+    data = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif damage == "garbage":
+        path.write_bytes(b"not an mcap file" * 64)
+    elif damage == "empty":
+        path.write_bytes(b"")
+    else:
+        path.unlink()
+    with pytest.raises(StoreError) as info:
+        read_log(path, "/eval/prediction", CELL, f"graftbench run evaluate --only {CELL}")
+    msg = str(info.value)
+    assert str(path) in msg and CELL in msg and "recomputes it" in msg and "\n" not in msg
+
+
+def _fake_ws(tmp_path: Path, evaluated: bool = True):
+    """Just what find_run / write_rrd read of a Workspace: nodes, refs, manifests, verification."""
+    key = "ab" * 32
+    out = tmp_path / "objects" / key / "out"
+    out.mkdir(parents=True)
+    _mcap(out / "run.mcap")
+    cell = dict(item.split("=") for item in CELL.split(","))
+    cell["seed"] = int(cell["seed"])
+    node = SimpleNamespace(cell=cell, cell_id=CELL, label=f"evaluate[{CELL}]")
+    store = SimpleNamespace(
+        read_ref=lambda profile, stage, cell_id: {"key": key} if evaluated and stage == "evaluate" else None,
+        manifest=lambda k: SimpleNamespace(key=k) if k == key else None,
+        verify=lambda k: (True, ""), out_dir=lambda k: tmp_path / "objects" / k / "out",
+        object_dir=lambda k: tmp_path / "objects" / k)
+    return SimpleNamespace(nodes={"evaluate": [node]}, store=store, profile=SimpleNamespace(name="smoke"),
+                           results_dir=tmp_path / "results")
+
+
+def test_inspect_finds_a_cell_given_in_any_axis_order(tmp_path):
+    from graftbench.inspect_run import find_run
+    ws = _fake_ws(tmp_path)
+    reordered = ",".join(reversed(CELL.split(",")))
+    assert find_run(ws, reordered)[0].cell_id == CELL
+    assert find_run(ws, f"evaluate[{CELL}]")[0].cell_id == CELL
+    with pytest.raises(ConfigError):
+        find_run(ws, "")
+
+
+def test_inspect_an_episode_out_of_range(tmp_path):
+    from graftbench.inspect_run import write_rrd
+    with pytest.raises(ConfigError) as info:
+        write_rrd(_fake_ws(tmp_path), CELL, 99, None)
+    assert info.value.file == "--episode" and "3, 5" in info.value.fix
+
+
+def test_inspect_a_corrupt_artifact(tmp_path):
+    from graftbench.inspect_run import write_rrd
+    ws = _fake_ws(tmp_path)
+    ws.store.verify = lambda k: (False, "changed ['run.mcap']")
+    with pytest.raises(StoreError, match="fails verification: changed"):
+        write_rrd(ws, CELL, None, None)
