@@ -1,12 +1,15 @@
 # The two commands a newcomer needs (see README):
 #   make demo   set up, then run the main job on the embedded default (smoke profile)
 #   make test   set up, then run the test suite
-.PHONY: demo test lint setup bench clean
+.PHONY: demo test lint setup setup-demo bench clean
+
+setup-demo:
+	SETUP_SKIP_TEST_PACKAGES=1 scripts/setup.sh
 
 setup:
 	scripts/setup.sh
 
-demo: setup
+demo: setup-demo
 	.venv/bin/graftbench run --profile smoke
 
 test: setup

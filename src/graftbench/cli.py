@@ -204,6 +204,73 @@ def cmd_hash_data(args) -> int:
     return 0
 
 
+def cmd_trace(args) -> int:
+    """Where the time went in the profile's last run, from manifests only."""
+    from .engine import trace as tr
+    ws = _workspace(args)
+    result = tr.trace(ws)
+    if args.json:
+        print(json.dumps(result, indent=1, sort_keys=True))
+    elif args.csv:
+        sys.stdout.write(tr.format_csv(result))
+    else:
+        print(tr.format_table(result))
+    return 0
+
+
+def cmd_diff(args) -> int:
+    """Two stores (directories with objects/), two results logs (.jsonl files) or two profiles."""
+    from .engine import diff as df
+    a, b = Path(args.a), Path(args.b)
+    if a.suffix == ".jsonl" or b.suffix == ".jsonl":
+        ws = _workspace(args)
+        rows = df.diff_results(df.read_rows(a), df.read_rows(b), ws.freeze.axes)
+        _add_tolerance(rows, _root(args) / "paper" / "released.yaml")
+        kind = "results"
+    elif (a / "objects").is_dir() or (b / "objects").is_dir():
+        rows = df.diff_stores(a, b, args.profile or "smoke")
+        kind = "stores"
+    else:
+        ws_a = _workspace(argparse.Namespace(**{**vars(args), "profile": args.a}))
+        ws_b = _workspace(argparse.Namespace(**{**vars(args), "profile": args.b}))
+        rows = df.diff_plans(ws_a, ws_b)
+        kind = "profiles"
+    if args.json:
+        print(json.dumps({"kind": kind, "a": args.a, "b": args.b, "nodes": rows}, indent=1, sort_keys=True, default=str))
+        return 0
+    changed = 0
+    for row in rows:
+        name = row.get("node") or row.get("cell")
+        if row.get("only_in"):
+            print(f"{name}: only in {row['only_in']}")
+            changed += 1
+            continue
+        items = row.get("changes") or []
+        for c in items:
+            print(f"{name}: {c['kind']} {c['name']}: {c['old']!r} -> {c['new']!r}")
+        for metric, m in (row.get("metrics") or {}).items():
+            tol = f"  (released tolerance {m['tolerance']:.4f}: {'within' if abs(m['delta']) <= m['tolerance'] else 'OUTSIDE'})" \
+                if m.get("tolerance") is not None else ""
+            print(f"{name}: {metric} {m['a']:.6g} -> {m['b']:.6g} (delta {m['delta']:+.3g}){tol}")
+        changed += bool(items or row.get("metrics"))
+    print(f"{kind}: {changed} of {len(rows)} differ", file=sys.stderr)
+    return 0
+
+
+def _add_tolerance(rows: list[dict], released: Path) -> None:
+    """The released seed-noise band of a P1 cell's val_mse (stats.compare), where the paper prints one."""
+    if not released.is_file():
+        return
+    from .stats import compare as cmp
+    cells = cmp.released_cells(_load_released(released)["values"])
+    for row in rows:
+        cell = dict(part.split("=", 1) for part in row["cell"].split(","))
+        band = cells.get((cell.get("backbone"), cell.get("suite"), cell.get("encoder")))
+        metric = (row.get("metrics") or {}).get("val_mse")
+        if band and metric and cell.get("protocol") == "P1":
+            metric["tolerance"] = cmp.BAND * band["std"]
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -261,6 +328,18 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--episode", type=int, metavar="N", help="validation episode to show (default: the first)")
     i.add_argument("--out", help="output .rrd (default: results/<profile>/inspect/...)")
     i.set_defaults(func=cmd_inspect)
+
+    t = sub.add_parser("trace", parents=[common], help="where the time went in the last run (from manifests only)")
+    fmt = t.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true")
+    fmt.add_argument("--csv", action="store_true")
+    t.set_defaults(func=cmd_trace)
+
+    df = sub.add_parser("diff", parents=[common], help="what differs between two stores, results logs or profiles")
+    df.add_argument("a", help="a store folder, a results log (.jsonl) or a profile name")
+    df.add_argument("b")
+    df.add_argument("--json", action="store_true")
+    df.set_defaults(func=cmd_diff)
 
     h = sub.add_parser("hash-data", help="write a data_hashes manifest (path, size, sha256) for a dataset folder")
     h.add_argument("dir")

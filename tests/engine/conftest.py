@@ -106,7 +106,7 @@ class ToyRepo:
 
     def ws(self, exploratory: bool = False):
         from graftbench.engine.runner import Workspace
-        return Workspace(self.root, "toy", self.store, exploratory=exploratory)
+        return Workspace(self.root, "toy", self.store, exploratory=exploratory, results_root=self.root / "results")
 
     def executions(self) -> list[str]:
         log = self.root / "exec.log"
@@ -115,7 +115,8 @@ class ToyRepo:
     def cli(self, *args: str, check: bool = False, **kw) -> subprocess.CompletedProcess:
         env = dict(os.environ, PYTHONPATH=str(self.root))
         profile = [] if "--profile" in args else ["--profile", "toy"]
-        cmd = [sys.executable, "-m", "graftbench.cli", *args, *profile, "--store", str(self.store)]
+        cmd = [sys.executable, "-m", "graftbench.cli", *args, *profile, "--store", str(self.store),
+               "--results", str(self.root / "results")]
         proc = subprocess.run(cmd, cwd=self.root, env=env, capture_output=True, text=True, **kw)
         if check and proc.returncode != 0:
             raise AssertionError(proc.stderr)

@@ -40,6 +40,6 @@ def test_a_smoke_cell_on_slurm(evaluated, slurm, tmp_path):
     assert "submitted 1 job(s) to SLURM" in proc.stderr
     ref = evaluated.store.read_ref("smoke", "train", cell)
     manifest = evaluated.store.manifest(ref["key"])
-    assert manifest["cell"]["seed"] == 43
+    assert manifest.cell["seed"] == 43
     assert json.loads((evaluated.store.out_dir(ref["key"]) / "train.json").read_text())["steps"] == evaluated.profile.get("train.steps")
     assert evaluated.store.verify(ref["key"], deep=True)[0]

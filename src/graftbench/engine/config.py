@@ -249,7 +249,13 @@ def load_profile(path: Path, pipeline: Pipeline, overrides: list[tuple[str, Any]
     data = apply_overrides(_load_yaml(path), overrides)
     if pipeline.profile_schema:
         from .schema import validate
-        validate(data, _import_object(pipeline.profile_schema, roots or [], pipeline.path, "profile_schema"), path)
+        try:
+            validate(data, _import_object(pipeline.profile_schema, roots or [], pipeline.path, "profile_schema"), path)
+        except ConfigError as exc:
+            given = [k for k, _ in overrides or () if exc.field == k or exc.field.startswith(k + ".")]
+            if given:  # the bad value came from the command line: say so
+                raise ConfigError("--set", given[0], exc.problem, exc.fix) from None
+            raise
     for key, expected in PROFILE_ENGINE_KEYS.items():
         if key in data:
             _check_type(path, key, data[key], expected)

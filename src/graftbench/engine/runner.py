@@ -41,7 +41,7 @@ from .context import StageContext, Upstream
 from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .executors import make_executor
 from .hashing import code_digests, glob_files, sha256_json
-from .stamp import git_stamp, host_stamp, library_versions
+from .stamp import environment_digest, environment_stamp, git_stamp, host_stamp
 from .store import Manifest, Store, _store_error, manifest_inputs_digest
 
 FRESH, STALE, MISSING, CORRUPT = "fresh", "stale", "missing", "corrupt"
@@ -270,6 +270,7 @@ class Workspace:
             dry_run: bool = False, executor: str = "local", workers: int | None = None,
             out=None) -> RunReport:
         out = out or sys.stderr
+        started = time.time()
         for name in stages or []:
             if name not in self.pipeline.stages:
                 raise ConfigError(self.pipeline.path, f"stages.{name}", "no such stage",
@@ -324,7 +325,23 @@ class Workspace:
                         report.failed[entry.node.label] = error
         self._collect(done, names)
         self._write_index()
+        if not dry_run:
+            self._write_run_record(report, done, started)
         return report
+
+    def _write_run_record(self, report: RunReport, done: dict[str, Manifest], started: float) -> None:
+        """runs/<profile>/<time>-<pid>.json: what one `graftbench run` did to each node it
+        considered (computed, cached, failed, skipped), for `graftbench trace`."""
+        outcome = {**dict.fromkeys(report.reused, "cached"), **dict.fromkeys(report.ran, "computed"),
+                   **dict.fromkeys(report.skipped, "skipped"), **dict.fromkeys(report.failed, "failed")}
+        nodes = [{"node": n.label, "stage": n.stage.name, "cell_id": n.cell_id, "outcome": outcome[n.label],
+                  "key": done[n.label].key if n.label in done else None, "error": report.failed.get(n.label)}
+                 for ns in self.nodes.values() for n in ns if n.label in outcome]
+        ended = time.time()
+        record = {"format": 1, "profile": self.profile.name, "started": _iso(started), "ended": _iso(ended),
+                  "wall_s": round(ended - started, 3), "overrides": dict(self.overrides), "nodes": nodes}
+        name = f"{datetime.fromtimestamp(started, timezone.utc):%Y%m%dT%H%M%S}-{os.getpid()}.json"
+        write_json_atomic(self.store.root / "runs" / self.profile.name / name, record)
 
     def _same_cell_chain(self, node: Node, done: dict[str, Manifest]) -> list[Manifest]:
         """The manifests of this node and of every upstream node with the same cell id."""
@@ -351,7 +368,7 @@ class Workspace:
         return {**row, "cache_key": manifest.key, "commit": git.get("commit"), "describe": git.get("describe"),
                 "dirty": git.get("dirty"), "freeze_digest": manifest.freeze_digest,
                 "exploratory": manifest.exploratory, "profile": manifest.profile, "settings": settings,
-                "environment": manifest.environment,
+                "environment": manifest.environment, "environment_digest": environment_digest(manifest.environment),
                 "notes": {m.stage: m.execution.get("notes", {}) for m in chain}}
 
     def _collect(self, done: dict[str, Manifest], ran_stages: list[str]) -> None:
@@ -430,11 +447,14 @@ class Workspace:
                                  if self.profile_path.is_relative_to(self.root) else self.profile_path),
                 components=comps, outputs={}, exploratory=comps["exploratory"], freeze_digest=self.freeze_digest,
                 freeze_deviations=self.deviations, git=git,
-                environment=library_versions(self.pipeline.stamp_libraries), settings=entry.settings,
+                environment=environment_stamp(self.root, self.pipeline.stamp_libraries), settings=entry.settings,
                 execution={"started": _iso(started), "ended": _iso(ended), "wall_s": round(ended - started, 3),
                            "cpu_s": round(time.process_time() - cpu0, 3),
                            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-                           "host": host_stamp(), "overrides": dict(self.overrides), "notes": ctx.notes})
+                           "host": host_stamp(), "overrides": dict(self.overrides), "notes": ctx.notes,
+                           # settings in force that can change the last bits of the outputs on CPU
+                           "settings_may_change_bits": sorted(k for k in entry.settings
+                                                              if self.pipeline.settings[k].get("may_change_bits"))})
             manifest = self.store.publish(key, work, manifest)
             shutil.rmtree(self.store.root / "scratch" / key, ignore_errors=True)
             print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)

@@ -45,24 +45,34 @@ def verify_store(ws) -> list[dict]:
 
 
 def verify_settings(ws) -> list[dict]:
-    """A results log whose rows ran under different values of a setting that can change the bits
-    on CPU (pipeline.yaml `settings.<key>.may_change_bits`) is flagged: its rows are not
-    bitwise comparable with one another."""
+    """Rows of one results log must be comparable: all from one environment (library versions,
+    uv.lock, CUDA/cuDNN, GPU, determinism settings), and all under one value of every setting
+    that can change the bits on CPU (pipeline.yaml `settings.<key>.may_change_bits`)."""
     risky = [k for k, spec in ws.pipeline.settings.items() if spec.get("may_change_bits")]
     rows = []
+    for dest, path, lines in _collected_logs(ws):
+        envs = sorted({r["environment_digest"] for r in lines if r.get("environment_digest")})
+        mixed = len(envs) > 1
+        rows.append({"id": f"environment:{dest}", "where": str(path), "status": "fail" if mixed else "pass",
+                     "detail": (f"rows come from {len(envs)} environments ({', '.join(e[:10] for e in envs)}); "
+                                f"`graftbench diff STORE_A STORE_B` names what differs") if mixed
+                     else f"{len(lines)} rows, one environment"})
+        for setting in risky:
+            values = sorted({json.dumps(r["settings"][setting]) for r in lines if setting in r.get("settings", {})})
+            mixed = len(values) > 1
+            rows.append({"id": f"settings:{dest}:{setting}", "where": str(path), "status": "fail" if mixed else "pass",
+                         "detail": (f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
+                                    f"last bits; re-run the cells with one value (--set {setting}=...)") if mixed
+                         else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}"})
+    return rows
+
+
+def _collected_logs(ws):
+    """(name, path, rows) of every results log the pipeline collects and this profile has."""
     for spec in ws.pipeline.stages.values():
         for item in spec.collect:
             dest = item.split(":", 1)[1] if ":" in item else item + "l"
             path = ws.results_dir / dest
-            if not path.is_file():
-                continue
-            lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-            for setting in risky:
-                values = sorted({json.dumps(r.get("settings", {}).get(setting)) for r in lines
-                                 if setting in r.get("settings", {})})
-                rows.append({"id": f"settings:{dest}:{setting}", "where": str(path),
-                             "status": "fail" if len(values) > 1 else "pass",
-                             "detail": (f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
-                                        f"last bits; re-run the cells with one value (--set {setting}=...)")
-                             if len(values) > 1 else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}"})
-    return rows
+            if path.is_file():
+                rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+                yield dest, path, [r for r in rows if isinstance(r, dict)]

@@ -1,0 +1,86 @@
+"""`graftbench trace` and `graftbench diff` on the toy pipeline (from manifests and run records)."""
+from __future__ import annotations
+
+import json
+import shutil
+
+
+def test_trace_reports_every_node_of_the_last_run_with_its_cost(toy):
+    toy.ws().run(["total"])
+    proc = toy.cli("trace", "--json", check=True)
+    result = json.loads(proc.stdout)
+    by = {r["node"]: r for r in result["nodes"]}
+    assert set(by) == {"gen", "square[x=1]", "square[x=2]", "square[x=3]", "total"}
+    assert {r["outcome"] for r in by.values()} == {"computed"}
+    assert all(r["wall_s"] is not None and r["peak_rss_mb"] > 0 for r in by.values())
+    assert result["stages"]["square"]["nodes"] == 3 and result["total"]["computed"] == 5
+    toy.ws().run(["total"])  # a no-op: the next trace shows every node cached, with its original cost
+    again = json.loads(toy.cli("trace", "--json", check=True).stdout)
+    assert {r["outcome"] for r in again["nodes"]} == {"cached"}
+    assert again["total"]["computed_wall_s"] == 0 and again["total"]["wall_s"] == result["total"]["wall_s"]
+    csv = toy.cli("trace", "--csv", check=True).stdout.splitlines()
+    assert csv[0].startswith("node,stage,cell_id,outcome") and len(csv) == 6
+    assert "TOTAL" in toy.cli("trace", check=True).stdout
+
+
+def test_trace_lists_failed_nodes_apart(toy):
+    toy.write("toystages/total.py", "def run(ctx):\n    raise RuntimeError('boom')\n")
+    toy.ws().run(["total"])
+    result = json.loads(toy.cli("trace", "--json", check=True).stdout)
+    assert [r["node"] for r in result["failed"]] == ["total"] and "boom" in result["failed"][0]["error"]
+
+
+def test_trace_without_a_run_is_one_line(toy):
+    proc = toy.cli("trace")
+    assert proc.returncode == 2 and "no run of profile 'toy'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_diff_of_two_stores_names_the_changed_param_and_code(toy):
+    toy.ws().run(["total"])
+    other = toy.root / "store-b"
+    shutil.copytree(toy.store, other)
+    prof = toy.profile()
+    prof["total"]["scale"] = 3
+    toy.set_profile(prof)
+    from graftbench.engine.runner import Workspace
+    Workspace(toy.root, "toy", other).run(["total"])
+    proc = toy.cli("diff", str(toy.store), str(other), "--json", check=True)
+    rows = {r["node"]: r for r in json.loads(proc.stdout)["nodes"]}
+    assert rows["gen"]["changes"] == [] and rows["gen"]["same_key"]
+    assert rows["total"]["changes"] == [{"kind": "params", "name": "total.scale", "old": 1, "new": 3}]
+    text = toy.cli("diff", str(toy.store), str(other), check=True).stdout
+    assert "total: params total.scale: 1 -> 3" in text
+
+
+def test_diff_of_two_profiles_and_two_results_logs(toy):
+    prof = toy.profile()
+    prof["name"] = "toy2"
+    prof["square"]["offset"] = 5
+    (toy.root / "profiles" / "toy2.yaml").write_text(json.dumps(prof))
+    proc = toy.cli("diff", "toy", "toy2", "--json", check=True)
+    rows = {r["node"]: r for r in json.loads(proc.stdout)["nodes"]}
+    assert rows["square[x=1]"]["changes"][0]["name"] == "square.offset" and rows["gen"]["changes"] == []
+    a, b = toy.root / "a.jsonl", toy.root / "b.jsonl"
+    a.write_text('{"design": "D1", "method": "e1", "val_mse": 0.5}\n')
+    b.write_text('{"design": "D1", "method": "e1", "val_mse": 0.25}\n')
+    rows = json.loads(toy.cli("diff", str(a), str(b), "--json", check=True).stdout)["nodes"]
+    assert rows == [{"cell": "method=e1,design=D1", "metrics": {"val_mse": {"a": 0.5, "b": 0.25, "delta": -0.25}}}]
+
+
+def test_environment_stamp_and_mixed_environments_are_flagged(toy, tmp_path):
+    import torch  # noqa: F401  (the torch block is stamped only where a stage imported torch)
+
+    from graftbench.engine.stamp import environment_stamp
+    from graftbench.engine.verify import verify_settings
+    (toy.root / "uv.lock").write_text("lock")
+    env = environment_stamp(toy.root, ("numpy",))
+    assert env["uv_lock_sha256"] and env["libraries"]["numpy"] and env["torch"]["version"]
+    assert set(env["determinism"]) >= {"deterministic_algorithms", "cudnn_benchmark"}
+    pipe = __import__("yaml").safe_load((toy.root / "pipeline.yaml").read_text())
+    pipe["stages"]["square"]["collect"] = ["value.txt:rows.jsonl"]
+    toy.set_pipeline(pipe)
+    ws = toy.ws()
+    ws.results_dir.mkdir(parents=True, exist_ok=True)
+    (ws.results_dir / "rows.jsonl").write_text('{"environment_digest": "aaa"}\n{"environment_digest": "bbb"}\n')
+    rows = {r["id"]: r for r in verify_settings(ws)}
+    assert rows["environment:rows.jsonl"]["status"] == "fail" and "2 environments" in rows["environment:rows.jsonl"]["detail"]
