@@ -62,17 +62,57 @@ def _check_stages(ws, names: list[str]) -> None:
 
 def cmd_run(args) -> int:
     t0 = time.perf_counter()
+    if args.quiet or args.json:
+        os.environ["GRAFTBENCH_QUIET"] = "1"  # local workers and SLURM jobs inherit it
     ws = _workspace(args)
     _check_stages(ws, args.stages)
+    say = (lambda *a: None) if ws.quiet else (lambda msg: print(msg, file=sys.stderr))
     if ws.deviations:
         devs = ", ".join(f"{d['constant']}={d['profile']} (frozen {d['frozen']})" for d in ws.deviations)
-        print(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}", file=sys.stderr)
+        say(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}")
     report = ws.run(args.stages or None, force=args.force, only=args.only, dry_run=args.dry_run,
-                    executor=args.executor, workers=args.workers)
-    print(f"{ws.profile.name}: {report.summary()} in {time.perf_counter() - t0:.2f}s", file=sys.stderr)
+                    executor=args.executor, workers=args.workers,
+                    out=open(os.devnull, "w") if ws.quiet else None)
+    wall = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps({"profile": ws.profile.name, "wall_s": round(wall, 3), **report.as_dict(),
+                          "results": _produced(ws)}, indent=1, sort_keys=True))
+        return 1 if report.failed else 0
+    print(f"{ws.profile.name}: {report.summary()} in {wall:.2f}s", file=sys.stderr)
     for label, err in report.failed.items():
         print(f"FAILED {label}: {err}", file=sys.stderr)
+    if not args.dry_run and not report.failed and not args.quiet:
+        _what_next(ws)
     return 1 if report.failed else 0
+
+
+def _produced(ws) -> list[str]:
+    """The published files of this profile (results/<profile>/...), as paths to show."""
+    if not ws.results_dir.is_dir():
+        return []
+    return sorted(str(_shown(p)) for p in ws.results_dir.rglob("*") if p.is_file() and not p.name.startswith("."))
+
+
+def _shown(path: Path) -> Path:
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path
+
+
+def _what_next(ws) -> None:
+    """End of a run: what it produced, where, and the commands a newcomer runs next."""
+    top = [p for p in sorted(ws.results_dir.glob("*")) if p.is_file() and not p.name.startswith(".")]
+    if not top:
+        return
+    names = ", ".join(p.name for p in top)
+    print(f"results in {_shown(ws.results_dir)}/: {names}", file=sys.stderr)
+    profile = f" --profile {ws.profile.name}"
+    nexts = [f"graftbench verify{profile}", f"graftbench trace{profile}"]
+    collecting = [s for s in ws.pipeline.stages.values() if s.collect]
+    if collecting and ws.nodes[collecting[0].name] and ws.nodes[collecting[0].name][0].cell_id:
+        nexts.append(f"graftbench inspect '{ws.nodes[collecting[0].name][0].cell_id}'{profile}")
+    print("next: " + "  |  ".join(nexts), file=sys.stderr)
 
 
 def cmd_status(args) -> int:
@@ -304,6 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "executor.local.workers, else one per visible GPU, else 1)")
     r.add_argument("--exploratory", action="store_true",
                    help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream")
+    r.add_argument("--quiet", action="store_true", help="print nothing but failures and the summary line")
+    r.add_argument("--json", action="store_true", help="print only a JSON report on stdout (what ran, was reused, failed)")
     r.set_defaults(func=cmd_run)
 
     s = sub.add_parser("status", parents=[common], help="each stage/cell: fresh, stale (and why), missing, corrupt")

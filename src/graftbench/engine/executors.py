@@ -41,25 +41,30 @@ class LocalExecutor:
         self.gpus: list[str] | None = None  # found on first use: a no-op run never imports torch
         self.workers = 1
 
-    def run_nodes(self, todo, done, force=False, out=None):
+    def run_nodes(self, todo, done, force=False, out=None, progress=None):
         out = out or sys.stderr
+        progress = progress or _NoProgress()
         if self.gpus is None:
             self.gpus = _visible_gpus()
             self.workers = int(self.requested or max(1, len(self.gpus)))
+            progress.workers = self.workers
         if self.workers == 1 or len(todo) == 1:
-            return [self._one(entry, done, force, out) for entry in todo]
-        return self._parallel(todo, force, out)
+            return [self._one(entry, done, force, out, progress) for entry in todo]
+        return self._parallel(todo, force, out, progress)
 
-    def _one(self, entry, done, force, out):
+    def _one(self, entry, done, force, out, progress):
+        progress.started([entry.node.label])
         try:
-            return self.ws.execute(entry.node, entry, done, force=force, out=out), None
+            result = self.ws.execute(entry.node, entry, done, force=force, out=out), None
         except StageFailed as exc:
             print(f"!! {exc}", file=out)
-            return None, str(exc)
+            result = None, str(exc)
+        progress.finished(entry.node.label, failed=result[1] is not None)
+        return result
 
-    def _parallel(self, todo, force, out):
+    def _parallel(self, todo, force, out, progress):
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import ProcessPoolExecutor, as_completed
         ctx = mp.get_context("spawn")  # no forked torch state, same as a fresh SLURM job
         slots = ctx.Queue()
         for i in range(self.workers):
@@ -68,8 +73,11 @@ class LocalExecutor:
         results: list = [None] * len(todo)
         pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,))
         futures = {pool.submit(self.job, *job_args(ws, entry, force)): i for i, entry in enumerate(todo)}
+        order = list(futures)
+        progress.started([todo[futures[f]].node.label for f in order[:self.workers]])
         try:
-            for future, i in futures.items():
+            for future in as_completed(futures):
+                i = futures[future]
                 try:
                     results[i] = (future.result(), None)
                 except Exception as exc:  # the worker's StageFailed (or a crash) names the node
@@ -77,6 +85,8 @@ class LocalExecutor:
                         raise  # a store or input problem: the same for every cell, stop here
                     print(f"!! {todo[i].node.label}: {exc}", file=out)
                     results[i] = (None, str(exc))
+                progress.finished(todo[i].node.label, failed=results[i][1] is not None)
+                progress.started([todo[futures[f]].node.label for f in order if not f.done()][:self.workers])
         except KeyboardInterrupt:
             running = [todo[i].node.label for f, i in futures.items() if not f.done()]
             pool.shutdown(wait=False, cancel_futures=True)
@@ -133,8 +143,9 @@ class SlurmExecutor:
                              **{k: v for k, v in params.items() if v is not None})
         return ex
 
-    def run_nodes(self, todo, done, force=False, out=None):
+    def run_nodes(self, todo, done, force=False, out=None, progress=None):
         out = out or sys.stderr
+        progress = progress or _NoProgress()
         results: dict[int, tuple] = {}
         pending = list(range(len(todo)))
         for attempt in (1, 2):
@@ -148,6 +159,7 @@ class SlurmExecutor:
             print(f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
                   f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}", file=out, flush=True)
             failed = []
+            progress.started([todo[i].node.label for i, _ in jobs])
             for i, job in jobs:
                 try:
                     results[i] = (job.result(), None)
@@ -157,5 +169,18 @@ class SlurmExecutor:
                     print(f"!! {todo[i].node.label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
                     results[i] = (None, f"job {job.job_id}: {msg}")
                     failed.append(i)
+                if i not in failed or attempt == 2:
+                    progress.finished(todo[i].node.label, failed=results[i][1] is not None)
             pending = failed
         return [results[i] for i in range(len(todo))]
+
+
+class _NoProgress:
+    """Stands in when the caller shows no progress line."""
+    workers = 1
+
+    def started(self, labels) -> None:
+        pass
+
+    def finished(self, label, failed=False) -> None:
+        pass

@@ -41,6 +41,7 @@ from .context import StageContext, Upstream
 from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .executors import make_executor
 from .hashing import code_digests, glob_files, sha256_json
+from .progress import Progress
 from .stamp import environment_digest, environment_stamp, git_stamp, host_stamp
 from .store import Manifest, Store, _store_error, manifest_inputs_digest
 
@@ -98,8 +99,9 @@ class Workspace:
 
     def __init__(self, root: Path, profile: str = "smoke", store_root: Path | None = None,
                  exploratory: bool = False, results_root: Path | None = None,
-                 overrides: list[tuple[str, Any]] | None = None):
+                 overrides: list[tuple[str, Any]] | None = None, quiet: bool = False):
         self.root = Path(root).resolve()
+        self.quiet = quiet or bool(os.environ.get("GRAFTBENCH_QUIET"))  # workers inherit it
         self.pipeline: Pipeline = load_pipeline(self.root / "pipeline.yaml")
         self.freeze: Freeze = load_freeze(self.root / "freeze.yaml")
         self.profile_path = resolve_profile_path(self.root, profile)
@@ -283,6 +285,7 @@ class Workspace:
         report = RunReport()
         done: dict[str, Manifest] = {}
         runner = make_executor(executor, self, run_node_job, workers)
+        progress = None if dry_run else self._progress(names, only_sel, forced, runner, out)
         for name in names:
             spec = self.pipeline.stages[name]
             if spec.planned:
@@ -314,7 +317,7 @@ class Workspace:
                     continue
                 todo.append(entry)
             if todo:
-                results = runner.run_nodes(todo, done, force=name in forced, out=out)
+                results = runner.run_nodes(todo, done, force=name in forced, out=out, progress=progress)
                 for entry, (manifest, error) in zip(todo, results):
                     if error is None:
                         done[entry.node.label] = manifest
@@ -323,11 +326,37 @@ class Workspace:
                     else:
                         done.pop(entry.node.label, None)
                         report.failed[entry.node.label] = error
+        if progress is not None:
+            progress.close()
         self._collect(done, names)
         self._write_index()
         if not dry_run:
             self._write_run_record(report, done, started)
         return report
+
+    def _progress(self, names, only_sel, forced, runner, out) -> Progress:
+        """The progress line's plan: the nodes this run is expected to compute, each with the time
+        the store says it takes (its own previous run, else its stage's median)."""
+        done: dict[str, Manifest] = {}
+        labels, previous, stage_times = {}, {}, {}
+        for name in names:
+            for node in self.nodes[name]:
+                entry = self.assess(node, done)
+                if node.label in done:
+                    stage_times.setdefault(name, []).append(done[node.label].execution.get("wall_s") or 0.0)
+                selected = node.stage.matrix is None or mx.matches(node.cell, only_sel)
+                if selected and (entry.state != FRESH or name in forced):
+                    labels[node.label] = name
+                    ref = self.store.read_ref(self.profile.name, name, node.cell_id)
+                    try:
+                        old = self.store.manifest(ref["key"]) if ref else None
+                    except StoreError:
+                        old = None
+                    if old is not None:
+                        previous[node.label] = old.execution.get("wall_s") or 0.0
+                        stage_times.setdefault(name, []).append(previous[node.label])
+        workers = getattr(runner, "requested", None) or 1
+        return Progress(Progress.estimate(stage_times, previous, labels), int(workers), out, quiet=self.quiet)
 
     def _write_run_record(self, report: RunReport, done: dict[str, Manifest], started: float) -> None:
         """runs/<profile>/<time>-<pid>.json: what one `graftbench run` did to each node it
@@ -405,7 +434,7 @@ class Workspace:
     def execute(self, node: Node, entry: PlanEntry, done: dict[str, Manifest], force: bool = False,
                 out=None) -> Manifest:
         """Run one node under its lock and publish it; reuse instead if another process just did."""
-        out = out or sys.stderr
+        out = out or (open(os.devnull, "w") if self.quiet else sys.stderr)
         key, comps = entry.key, entry.components
         with self.store.lock(key):
             if not force:
@@ -521,6 +550,9 @@ class RunReport:
     would_run: list[str] = dataclasses.field(default_factory=list)
     planned: list[str] = dataclasses.field(default_factory=list)
     failed: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
     def summary(self) -> str:
         s = f"ran {len(self.ran)}, reused {len(self.reused)}, failed {len(self.failed)}, skipped {len(self.skipped)}"
