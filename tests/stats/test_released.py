@@ -84,3 +84,13 @@ def test_tolerance_follows_the_printed_digits():
     assert released.evaluate_claim(claim, values).status == "pass"  # 32.2 from the rounded inputs, 32.1 allowed
     claim["released"] = "+33.1"
     assert released.evaluate_claim(claim, values).status == "fail"
+
+
+def test_claim_expressions_are_arithmetic_not_code():
+    import pytest
+
+    from graftbench.stats.released import arithmetic
+    assert arithmetic("(2*3 + 2*2) * 2 * 2") == 40 and arithmetic("math.factorial(4)") == 24
+    for bad in ("__import__('os').system('true')", "open('x')", "math.__dict__", "[1][0]", "lambda: 1", "2 ** 1000"):
+        with pytest.raises(ValueError):
+            arithmetic(bad)

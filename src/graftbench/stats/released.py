@@ -10,8 +10,10 @@ cannot produce fails, and that is a finding about the paper.
 from __future__ import annotations
 
 import dataclasses
+import ast
 import itertools
 import math
+import operator
 from decimal import Decimal
 from pathlib import Path
 from typing import Any, Callable
@@ -146,6 +148,37 @@ def load(path: Path = DEFAULT) -> dict:
     return {"values": values, "claims": doc["claims"]}
 
 
+_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+           ast.FloorDiv: operator.floordiv, ast.Mod: operator.mod, ast.Pow: operator.pow}
+_UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+_CALLS = {"math.factorial": math.factorial, "math.comb": math.comb, "math.sqrt": math.sqrt, "math.log": math.log,
+          "math.exp": math.exp, "abs": abs, "min": min, "max": max, "round": round}
+
+
+def arithmetic(expr: str) -> float:
+    """The value of a claim's arithmetic expression: numbers, + - * / // % **, parentheses and a
+    few pure functions (`math.factorial(4)`). Anything else -- names, attributes, subscripts,
+    lambdas -- is refused: claims are data, never code (no `eval`)."""
+    def ev(node):
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+            return node.value
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            left, right = ev(node.left), ev(node.right)
+            if isinstance(node.op, ast.Pow) and abs(right) > 64:
+                raise ValueError("exponent too large")
+            return _BINARY[type(node.op)](left, right)
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+            return _UNARY[type(node.op)](ev(node.operand))
+        if isinstance(node, ast.Call) and not node.keywords:
+            name = ast.unparse(node.func)
+            if name in _CALLS:
+                return _CALLS[name](*[ev(a) for a in node.args])
+        raise ValueError(f"not allowed in a claim expression: {ast.unparse(node)!r}")
+    return ev(ast.parse(str(expr), mode="eval"))
+
+
 def evaluate_claim(claim: dict, values: dict[str, str]) -> Row:
     fn = claim["fn"]
     released = str(claim["released"])
@@ -154,7 +187,7 @@ def evaluate_claim(claim: dict, values: dict[str, str]) -> Row:
     except KeyError as exc:
         return Row(claim["id"], claim["where"], released, "-", "-", "fail", f"unknown input {exc}")
     if fn == "expr":
-        got = eval(claim["expr"], {"math": math})  # noqa: S307 -- expressions are part of the transcription
+        got = arithmetic(claim["expr"])
         return _compare(claim, released, float(got), float(got), float(got))
     if fn in ("argmin", "argmax"):
         xs = [p.value for p in printed]
