@@ -72,7 +72,8 @@ def cmd_run(args) -> int:
         say(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}")
     report = ws.run(args.stages or None, force=args.force, only=args.only, dry_run=args.dry_run,
                     executor=args.executor, workers=args.workers,
-                    out=open(os.devnull, "w") if ws.quiet else None)
+                    out=open(os.devnull, "w") if ws.quiet else None,
+                    heads=Path(args.heads) if args.heads else None)
     wall = time.perf_counter() - t0
     if args.json:
         print(json.dumps({"profile": ws.profile.name, "wall_s": round(wall, 3), **report.as_dict(),
@@ -244,6 +245,17 @@ def cmd_hash_data(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """A release bundle of the profile's trained heads (hub model-repository layout)."""
+    from .engine.bundle import export
+    ws = _workspace(args)
+    index = export(ws, Path(args.out))
+    size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file())
+    print(f"{args.out}: {len(index['nodes'])} nodes of {', '.join(index['stages'])}, {size / 2**20:.1f} MiB; "
+          f"reviewers run: graftbench run --profile {ws.profile.name} --heads {args.out}", file=sys.stderr)
+    return 0
+
+
 def cmd_trace(args) -> int:
     """Where the time went in the profile's last run, from manifests only."""
     from .engine import trace as tr
@@ -344,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "executor.local.workers, else one per visible GPU, else 1)")
     r.add_argument("--exploratory", action="store_true",
                    help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream")
+    r.add_argument("--heads", metavar="DIR", help="take the release stages' nodes (trained heads) from a bundle "
+                   "written by `graftbench export`, checked by sha256 and key components, instead of training them")
     r.add_argument("--quiet", action="store_true", help="print nothing but failures and the summary line")
     r.add_argument("--json", action="store_true", help="print only a JSON report on stdout (what ran, was reused, failed)")
     r.set_defaults(func=cmd_run)
@@ -370,6 +384,10 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--episode", type=int, metavar="N", help="validation episode to show (default: the first)")
     i.add_argument("--out", help="output .rrd (default: results/<profile>/inspect/...)")
     i.set_defaults(func=cmd_inspect)
+
+    e = sub.add_parser("export", parents=[common], help="write a release bundle of the trained heads (hub model-repo layout)")
+    e.add_argument("out", help="a new folder")
+    e.set_defaults(func=cmd_export)
 
     t = sub.add_parser("trace", parents=[common], help="where the time went in the last run (from manifests only)")
     fmt = t.add_mutually_exclusive_group()

@@ -84,3 +84,48 @@ def test_environment_stamp_and_mixed_environments_are_flagged(toy, tmp_path):
     (ws.results_dir / "rows.jsonl").write_text('{"environment_digest": "aaa"}\n{"environment_digest": "bbb"}\n')
     rows = {r["id"]: r for r in verify_settings(ws)}
     assert rows["environment:rows.jsonl"]["status"] == "fail" and "2 environments" in rows["environment:rows.jsonl"]["detail"]
+
+
+def _released_toy(toy):
+    import yaml
+    pipe = yaml.safe_load((toy.root / "pipeline.yaml").read_text())
+    pipe["release"] = {"stages": ["square"]}
+    toy.set_pipeline(pipe)
+
+
+def test_export_then_run_with_the_bundle_reproduces_downstream_without_recomputing(toy, tmp_path):
+    _released_toy(toy)
+    toy.ws().run(["total"])
+    original = (toy.ws().results_dir / "total.txt").read_text()
+    bundle = tmp_path / "bundle"
+    toy.cli("export", str(bundle), check=True)
+    index = json.loads((bundle / "graftbench-bundle.json").read_text())
+    assert sorted(index["nodes"]) == ["square[x=1]", "square[x=2]", "square[x=3]"]
+    # a reviewer: an empty store, the bundle instead of the square stage
+    shutil.rmtree(toy.store)
+    (toy.root / "exec.log").unlink()
+    report = json.loads(toy.cli("run", "total", "--heads", str(bundle), "--json", check=True).stdout)
+    assert sorted(report["imported"]) == ["square[x=1]", "square[x=2]", "square[x=3]"]
+    assert toy.executions() == ["gen", "total"]  # square was not computed
+    assert (toy.ws().results_dir / "total.txt").read_text() == original
+    ws = toy.ws()
+    total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
+    assert total.components["from_release"] is True
+
+
+def test_a_bundle_made_differently_or_tampered_with_is_refused(toy, tmp_path):
+    _released_toy(toy)
+    toy.ws().run(["total"])
+    bundle = tmp_path / "bundle"
+    toy.cli("export", str(bundle), check=True)
+    prof = toy.profile()
+    prof["square"]["offset"] = 7
+    toy.set_profile(prof)
+    proc = toy.cli("run", "total", "--heads", str(bundle))
+    assert proc.returncode == 2 and "params square.offset: bundle 0, here 7" in proc.stderr
+    prof["square"]["offset"] = 0
+    toy.set_profile(prof)
+    shutil.rmtree(toy.store)
+    (bundle / "nodes" / "square" / "x=2" / "value.txt").write_text("999")
+    proc = toy.cli("run", "total", "--heads", str(bundle))
+    assert proc.returncode == 2 and "value.txt: sha256" in proc.stderr and "Traceback" not in proc.stderr

@@ -34,6 +34,7 @@ PIPELINE_FIELDS = {
     "settings": dict,          # dotted profile key -> {may_change_bits: bool}: recorded, never in a key
     "stamp_libraries": list,   # distributions whose versions every manifest records
     "profile_schema": str,     # "package.module:Class", the typed dataclass every profile must match
+    "release": dict,           # stages: what `export` bundles and `run --heads` takes; card: module:function
 }
 PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
 FREEZE_FIELDS = {
@@ -119,6 +120,7 @@ class Pipeline:
     settings: dict[str, dict] = dataclasses.field(default_factory=dict)
     stamp_libraries: tuple[str, ...] = ()
     profile_schema: str | None = None
+    release: dict = dataclasses.field(default_factory=dict)
 
     def order(self) -> list[str]:
         """Stages in dependency order (declaration order breaks ties). Cycles are rejected at load."""
@@ -196,7 +198,7 @@ def load_pipeline(path: Path) -> Pipeline:
     _reject_cycles(path, stages)
     return Pipeline(path=path, stages=stages, settings=settings,
                     stamp_libraries=tuple(data.get("stamp_libraries") or ()),
-                    profile_schema=data.get("profile_schema"))
+                    profile_schema=data.get("profile_schema"), release=data.get("release") or {})
 
 
 def _reject_cycles(path: Path, stages: dict[str, StageSpec]) -> None:

@@ -43,6 +43,7 @@ class StageContext:
     key: str                       # this node's cache key (for messages; outputs must not depend on it)
     store_root: Path               # the artifact store (e.g. for rejected downloads kept for inspection)
     scratch: Path | None = None    # survives a killed attempt (checkpoints); deleted once published
+    from_release: bool = False     # an upstream node was taken from a release bundle (`run --heads`)
     notes: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     # ---- inputs --------------------------------------------------------------------------------

@@ -37,6 +37,7 @@ from ..atomic import write_json_atomic, write_text_atomic
 from . import matrix as mx
 from .config import (ConfigError, Freeze, Pipeline, Profile, StageSpec, check_bindings, fill, load_freeze,
                      load_pipeline, load_profile, placeholders)
+from .bundle import Bundle
 from .context import StageContext, Upstream
 from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .executors import make_executor
@@ -203,6 +204,7 @@ class Workspace:
         not available."""
         inputs: dict = {}
         exploratory = node.exploratory
+        from_release = False
         for up in node.stage.needs:
             ups = self.upstream(node, up)
             missing = [u.label for u in ups if u.label not in done]
@@ -212,6 +214,7 @@ class Workspace:
             digests = {u.cell_id or "_": manifest_inputs_digest(done[u.label]) for u in ups}
             inputs[up] = digests["_"] if list(digests) == ["_"] else digests
             exploratory = exploratory or any(done[u.label].exploratory for u in ups)
+            from_release = from_release or any(_from_release(done[u.label]) for u in ups)
         params, settings = self._split_settings(self.resolved_params(node))
         if any(k == e or k.startswith(e + ".") or e.startswith(k + ".") for k in params for e in self.exploratory_keys):
             exploratory = True
@@ -220,6 +223,8 @@ class Workspace:
         comps = {"stage": node.stage.name, "cell": node.cell, "params": params, "files": files,
                  "code": self.code(node.stage), "inputs": inputs, "freeze": self.freeze_digest,
                  "exploratory": exploratory}
+        if from_release:  # downstream of a node taken from a release bundle: its own artifact
+            comps["from_release"] = True
         return comps, "", settings
 
     # ---- the plan ----------------------------------------------------------------------------
@@ -270,7 +275,7 @@ class Workspace:
     # ---- running -----------------------------------------------------------------------------
     def run(self, stages: list[str] | None = None, force: bool = False, only: str | None = None,
             dry_run: bool = False, executor: str = "local", workers: int | None = None,
-            out=None) -> RunReport:
+            out=None, heads: Path | None = None) -> RunReport:
         out = out or sys.stderr
         started = time.time()
         for name in stages or []:
@@ -285,6 +290,7 @@ class Workspace:
         report = RunReport()
         done: dict[str, Manifest] = {}
         runner = make_executor(executor, self, run_node_job, workers)
+        bundle = Bundle.load(heads) if heads else None
         progress = None if dry_run else self._progress(names, only_sel, forced, runner, out)
         for name in names:
             spec = self.pipeline.stages[name]
@@ -309,6 +315,15 @@ class Workspace:
                 if entry.state == CORRUPT:
                     print(f"!! {node.label}: {entry.reason}; recomputing", file=out)
                     report.corrupt.append(node.label)
+                if bundle is not None and name in bundle.stages and not dry_run:
+                    taken = bundle.take(self, entry)
+                    if taken is not None:
+                        done[node.label] = taken
+                        self._after(node, entry.key)
+                        report.imported.append(node.label)
+                        if progress is not None:
+                            progress.finished(node.label)
+                        continue
                 if dry_run:
                     done.pop(node.label, None)
                     print(f"would run {node.label}  [{entry.key[:12]}]"
@@ -361,7 +376,8 @@ class Workspace:
     def _write_run_record(self, report: RunReport, done: dict[str, Manifest], started: float) -> None:
         """runs/<profile>/<time>-<pid>.json: what one `graftbench run` did to each node it
         considered (computed, cached, failed, skipped), for `graftbench trace`."""
-        outcome = {**dict.fromkeys(report.reused, "cached"), **dict.fromkeys(report.ran, "computed"),
+        outcome = {**dict.fromkeys(report.reused, "cached"), **dict.fromkeys(report.imported, "imported"),
+                   **dict.fromkeys(report.ran, "computed"),
                    **dict.fromkeys(report.skipped, "skipped"), **dict.fromkeys(report.failed, "failed")}
         nodes = [{"node": n.label, "stage": n.stage.name, "cell_id": n.cell_id, "outcome": outcome[n.label],
                   "key": done[n.label].key if n.label in done else None, "error": report.failed.get(n.label)}
@@ -450,6 +466,7 @@ class Workspace:
                 upstream=self._upstream_artifacts(node, done), out=work / "out", profile=self.profile.name,
                 profile_path=self.profile_path, root=self.root, exploratory=comps["exploratory"],
                 freeze=self.freeze.data, key=key, store_root=self.store.root,
+                from_release=bool(comps.get("from_release")),
                 scratch=self.store.root / "scratch" / key)
             try:
                 fn = _load_entry(node.stage, self.root)
@@ -527,6 +544,10 @@ class Workspace:
             write_json_atomic(path, {**data, **self._index})
 
 
+def _from_release(manifest: Manifest) -> bool:
+    return bool(manifest.components.get("from_release") or manifest.execution.get("imported_from"))
+
+
 def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, overrides: list, label: str,
                  key: str, force: bool) -> Manifest:
     """Entry point of one worker process or SLURM job: rebuild the workspace, check the key, run."""
@@ -549,6 +570,7 @@ class RunReport:
     corrupt: list[str] = dataclasses.field(default_factory=list)
     would_run: list[str] = dataclasses.field(default_factory=list)
     planned: list[str] = dataclasses.field(default_factory=list)
+    imported: list[str] = dataclasses.field(default_factory=list)
     failed: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -560,6 +582,8 @@ class RunReport:
             s += f", would run {len(self.would_run)}"
         if self.corrupt:
             s += f", recomputed after failed verification {len(self.corrupt)}"
+        if self.imported:
+            s += f", taken from the release bundle {len(self.imported)}"
         return s
 
 

@@ -58,7 +58,7 @@ def trace(ws) -> dict:
 
 
 def _zero() -> dict:
-    return {"nodes": 0, "computed": 0, "cached": 0, "failed": 0, "skipped": 0,
+    return {"nodes": 0, "computed": 0, "cached": 0, "imported": 0, "failed": 0, "skipped": 0,
             "wall_s": 0.0, "cpu_s": 0.0, "computed_wall_s": 0.0, "peak_rss_mb": 0.0}
 
 
