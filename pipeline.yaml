@@ -22,6 +22,12 @@ settings:
   train.checkpoint_every: {may_change_bits: false, why: a resumed run draws the same batches (recipe/train.py)}
   features.threads: {may_change_bits: true, why: intra-op thread count changes float reduction order}
 
+# What a release bundle holds (`graftbench export`) and `graftbench run --heads DIR` takes from one:
+# the trained heads, and the bases trained here (the smoke profile's; the paper's come from the hub).
+release:
+  stages: [backbone, train]
+  card: graftbench.release:model_card
+
 # Distributions whose versions every manifest records.
 stamp_libraries: [torch, lerobot, timm, transformers, huggingface_hub, safetensors, numpy]
 
@@ -84,7 +90,7 @@ stages:
   controls:
     description: sanity-control gaps per (backbone, suite) -- vision, shuffle and wrapper gaps -- from the results rows
     entry: stages.controls:run
-    needs: [evaluate]
+    needs: [evaluate, fetch]
     outputs: [controls.json]
     publish: [controls.json]
 

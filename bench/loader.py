@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+from graftbench.data import keys  # noqa: E402  (light: no torch)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -23,7 +25,7 @@ def throughput(dataset, n_batches: int) -> float:
     loader = torch.utils.data.DataLoader(dataset, batch_size=8, shuffle=False, num_workers=0)
     frames, t0 = 0, time.perf_counter()
     for i, batch in enumerate(loader):
-        frames += batch["action"].shape[0]
+        frames += batch[keys.ACTION].shape[0]
         if i + 1 >= n_batches:
             break
     return frames / (time.perf_counter() - t0)
@@ -55,7 +57,7 @@ def main() -> None:
     cached = WindowDataset(FrameCache(out("frames") / "spatial"), starts, chunk)
     lerobot = torch.utils.data.Subset(
         LeRobotDataset(info["repo_id"], root=out("fetch") / info["folder"],
-                       delta_timestamps={"action": [i / info["fps"] for i in range(chunk)]}),
+                       delta_timestamps={keys.ACTION: [i / info["fps"] for i in range(chunk)]}),
         starts.tolist())
     throughput(cached, 1), throughput(lerobot, 1)  # warm-up: page cache, lazy imports
     cache_fps = throughput(cached, a.batches)

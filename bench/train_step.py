@@ -4,7 +4,7 @@ For each setting, one optimizer step of the SigLIP-base P1 cell (micro-batch of 
 setting, both cameras, 1 CPU thread), timed side by side in this run (median of REPEATS after a
 warm-up):
   naive   the frozen encoder runs on every image of every step
-  cached  the encoder grids come from the cache (recipe.token_cache); pool, LayerNorm and projector run
+  cached  the encoder grids come from the cache (recipe.grid_cache); pool, LayerNorm and projector run
   floor   the backbone's forward + backward with the image tokens given (no encoder, no projector)
 Settings: the tiny smoke backbones, and SmolVLA at the paper model's real size (random weights).
 Targets: cached <= 1.10 x floor, naive >= 2 x cached on the SigLIP cell.
@@ -22,23 +22,24 @@ import torch
 
 from graftbench.backbones import build
 from graftbench.backbones.features import Features
+from graftbench.data import keys
 
-CAMERAS = ("observation.images.image", "observation.images.wrist_image")
+CAMERAS = keys.LIBERO_CAMERAS
 SETTINGS = {  # name: (backbone, variant, grid, micro-batch)
     "smolvla-tiny": ("smolvla", "tiny", 8, 8),
     "pi05-tiny": ("pi05", "tiny", 8, 2),
     "smolvla-real500m": ("smolvla", "real500m", 8, 2),
 }
 _S = {"mean": [0.0] * 8, "std": [1.0] * 8, "q01": [-1.0] * 8, "q99": [1.0] * 8}
-STATS = {"observation.state": _S, "action": {k: v[:7] for k, v in _S.items()}}
+NORM_STATS = {keys.OBS_STATE: _S, keys.ACTION: {k: v[:7] for k, v in _S.items()}}
 
 
 def batch(n: int) -> dict:
     g = torch.Generator().manual_seed(0)
     return {**{c: torch.rand(n, 3, 224, 224, generator=g) for c in CAMERAS},
-            "observation.state": torch.rand(n, 8, generator=g) * 2 - 1,
-            "action": torch.rand(n, 50, 7, generator=g) * 2 - 1,
-            "action_is_pad": torch.zeros(n, 50, dtype=torch.bool), "task": ["pick up the block"] * n}
+            keys.OBS_STATE: torch.rand(n, 8, generator=g) * 2 - 1,
+            keys.ACTION: torch.rand(n, 50, 7, generator=g) * 2 - 1,
+            keys.ACTION_IS_PAD: torch.zeros(n, 50, dtype=torch.bool), keys.TASK: ["pick up the block"] * n}
 
 
 def timed(fn, repeats: int) -> float:
@@ -54,7 +55,7 @@ def timed(fn, repeats: int) -> float:
 def measure(name: str, repeats: int) -> dict:
     backbone, variant, grid, micro = SETTINGS[name]
     built = build(backbone, variant, {"protocol": "P1", "encoder": "siglip_base", "grid": grid},
-                  Features(CAMERAS, 8, 7, 50), STATS)
+                  Features(CAMERAS, 8, 7, 50), NORM_STATS)
     policy, vision = built.policy, built.vision
     b = built.preprocessor(batch(micro))
     prepare = policy.prepare_images if hasattr(policy, "prepare_images") else policy._preprocess_images

@@ -1,45 +1,59 @@
 """controls: the sanity-control gaps of each (backbone, suite), from the evaluate rows only.
 
-  vision-gap   (zero-image - SigLIP P1) / SigLIP P1                   seed 42
-  shuffle-gap  (shuffled-image - SigLIP P1) / SigLIP P1               seed 42
-  wrapper-gap  (native-through-interface - native) / native           seed 42
-A gap is null when one of its cells has not been run (e.g. under --only).
+With E and s the reference cell of freeze.yaml (`study.controls`: encoder E, seed s):
+  vision-gap   (zero-image - E P1) / E P1                           seed s
+  shuffle-gap  (shuffled-image - E P1) / E P1                       seed s
+  wrapper-gap  (native-through-interface - native) / native         seed s
+A gap is null when one of its cells has not been run (e.g. under --only). Suites that the fetch
+stage generated (datasets.json: kind synthetic, with a known truth) are named in a note: on them
+the gaps test the machinery, not the encoders.
 """
 from __future__ import annotations
 
 import json
 
+from graftbench.atomic import write_json_atomic
 from graftbench.engine.context import StageContext
+from graftbench.graft.encoders import NATIVE
+
+REFERENCE = "P1"  # the protocol of the reference cell the image controls are measured against
 
 
-def gaps(rows: list[dict], seed: int = 42) -> dict:
-    def mse(backbone, suite, protocol, encoder):
-        for r in rows:
-            if (r["backbone"], r["suite"], r["protocol"], r["encoder"], r["seed"]) == (backbone, suite, protocol, encoder, seed):
-                return r["val_mse"]
-        return None
+def gaps(rows: list[dict], encoder: str, seed: int) -> dict:
+    """Per "backbone/suite": the control cells' val_mse (null if not run) and the three gaps."""
+    index = {(r["backbone"], r["suite"], r["protocol"], r["encoder"], r["seed"]): r["val_mse"] for r in rows}
 
     def rel(a, b):
         return None if a is None or b is None else (a - b) / b
 
     out = {}
     for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
-        cells = {"zero_image": mse(backbone, suite, "zero_image", "siglip_base"),
-                 "shuffled_image": mse(backbone, suite, "shuffled_image", "siglip_base"),
-                 "siglip_base": mse(backbone, suite, "P1", "siglip_base"),
-                 "native_through_interface": mse(backbone, suite, "native_through_interface", "native"),
-                 "native": mse(backbone, suite, "native", "native")}
+        cells = {protocol: index.get((backbone, suite, protocol, enc, seed))
+                 for protocol, enc in ((REFERENCE, encoder), ("zero_image", encoder), ("shuffled_image", encoder),
+                                       ("native", NATIVE.name), ("native_through_interface", NATIVE.name))}
         out[f"{backbone}/{suite}"] = {**cells,
-                                      "vision_gap": rel(cells["zero_image"], cells["siglip_base"]),
-                                      "shuffle_gap": rel(cells["shuffled_image"], cells["siglip_base"]),
+                                      "vision_gap": rel(cells["zero_image"], cells[REFERENCE]),
+                                      "shuffle_gap": rel(cells["shuffled_image"], cells[REFERENCE]),
                                       "wrapper_gap": rel(cells["native_through_interface"], cells["native"])}
     return out
 
 
+def synthetic_note(datasets: dict) -> str:
+    """A note naming the suites with a known (generated) truth, or "" if there are none."""
+    synthetic = sorted(s for s, d in datasets.items() if d.get("kind") == "synthetic")
+    if not synthetic:
+        return ""
+    return (f"synthetic suites ({', '.join(synthetic)}; their truth is known: fetch's truth/<suite>.json): these "
+            "gaps test the machinery -- whether the policy reads the signal the generator put in the image -- "
+            "and say nothing about the encoders on real data")
+
+
 def run(ctx: StageContext) -> None:
-    rows = [json.loads((d / "run.json").read_text()) for d in ctx.inputs["evaluate"].values()]
-    result = {"seed": 42, "profile": ctx.profile, "gaps": gaps(rows)}
-    if ctx.profile == "smoke":
-        result["note"] = ("smoke profile: random-weight backbones and encoders on synthetic suites; these gaps test "
-                          "the machinery and say nothing about the encoders")
-    (ctx.out / "controls.json").write_text(json.dumps(result, indent=1, sort_keys=True))
+    reference = ctx.freeze["study"]["controls"]
+    encoder, seed = reference["encoder"], int(reference["seed"])
+    rows = [json.loads((d / "run.json").read_text()) for d in ctx.inputs_by_cell("evaluate").values()]
+    result = {"encoder": encoder, "seed": seed, "reference_protocol": REFERENCE, "gaps": gaps(rows, encoder, seed)}
+    note = synthetic_note(json.loads((ctx.input("fetch") / "datasets.json").read_text()))
+    if note:
+        result["note"] = note
+    write_json_atomic(ctx.out / "controls.json", result)

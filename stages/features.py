@@ -1,18 +1,17 @@
 """features: the frozen encoder's output grid for every window-start frame, once per
 (encoder, suite) cell, shared by every backbone, seed, head and cacheable protocol
-(recipe.token_cache).
+(recipe.grid_cache).
 """
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import torch
 
+from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec, frozen_encoder
 from graftbench.engine.context import StageContext
 from graftbench.graft.interface import GraftedVision, InterfaceSpec
-from graftbench.recipe import token_cache
+from graftbench.recipe import grid_cache
 from graftbench.recipe.cell import load_data
 
 
@@ -23,15 +22,15 @@ def run(ctx: StageContext) -> None:
     spec = GraftSpec(protocol="P1", encoder=cell["encoder"], pretrained=bool(enc_cfg.get("pretrained")),
                      weights_file=enc_cfg.get("weights_file"), weights_sha256=enc_cfg.get("weights_sha256"),
                      normalisation=ctx.p("train.normalisation", str), input_size=ctx.p("train.encoder_input", int))
-    data = load_data(ctx.inputs["split"], ctx.inputs["frames"], cell["suite"])
+    data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
     encoder = frozen_encoder(spec)
     # the cells' own preprocessing (resize, normalisation); the 1x1 head is never called
     vision = GraftedVision(InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation,
                                          input_size=spec.input_size), encoder)
     frames = np.unique(np.concatenate([data.train, data.val]))
     with torch.no_grad():
-        meta = token_cache.compute(vision, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
-                                   progress=ctx.progress)
-    (ctx.out / "features.json").write_text(json.dumps({**meta, "encoder": cell["encoder"], "suite": cell["suite"],
-                                                        "normalisation": spec.normalisation}, indent=1))
+        meta = grid_cache.compute(vision, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
+                                  progress=ctx.progress)
+    write_json_atomic(ctx.out / "features.json", {**meta, "encoder": cell["encoder"], "suite": cell["suite"],
+                                                  "normalisation": spec.normalisation})
     ctx.log(f"{meta['frames']} frames x {len(meta['cameras'])} cameras, encoder grid {meta['grid_shape']}")

@@ -8,16 +8,18 @@ dataset must have the cameras, dims and fps the profile declares. Anything else 
 engine publishes nothing.
 
 Outputs: <dataset folder>/ per suite, datasets.json (suite -> folder, provenance, sizes),
-truth/<suite>.json for synthetic suites (the hidden variables that define their signal).
+truth/<suite>.json for synthetic suites (the hidden variables that define their signal). Where a
+hub copy was read from on this machine goes to the manifest (`ctx.note`), not to datasets.json.
+A copy that fails its manifest is moved to <store>/rejected/ for inspection.
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import time
 from pathlib import Path
 
+from graftbench.atomic import write_json_atomic
 from graftbench.data import hashes, lerobot_io, synthetic
 from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
@@ -27,7 +29,7 @@ def run(ctx: StageContext) -> None:
     suites = ctx.p("data.suites", dict)
     expected = ctx.p("data.features", dict)
     source = ctx.p("data.source")
-    index = {}
+    index, read_from = {}, {}
     for suite, spec in suites.items():
         field = f"data.suites.{suite}"
         kind = spec.get("kind")
@@ -35,7 +37,7 @@ def run(ctx: StageContext) -> None:
         if kind == "synthetic":
             folder, extra = _synthetic(ctx, suite, spec, field, manifest_path)
         elif kind == "hub":
-            folder, extra = _hub(ctx, suite, spec, field, manifest_path, source)
+            folder, extra, read_from[suite] = _hub(ctx, suite, spec, field, manifest_path, source)
         else:
             raise ConfigError(ctx.profile_path, f"{field}.kind", f"{kind!r} is not 'hub' or 'synthetic'")
         doc = lerobot_io.check_features(ctx.out / folder, expected, ctx.profile_path, "data.features")
@@ -46,7 +48,9 @@ def run(ctx: StageContext) -> None:
                         "frames": int(doc["total_frames"]), "fps": doc["fps"], "codebase_version": doc["codebase_version"],
                         **extra}
         ctx.log(f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)")
-    (ctx.out / "datasets.json").write_text(json.dumps(index, indent=1, sort_keys=True))
+    if read_from:
+        ctx.note(read_from=read_from)
+    write_json_atomic(ctx.out / "datasets.json", index)
 
 
 def _display(path: Path, root: Path) -> str:
@@ -73,9 +77,8 @@ def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_p
     truth = synthetic.generate_in_subprocess(name, ctx.out, params["episodes"], tuple(params["length"]),
                                              params["image_size"], params["seed"])
     _verify_or_keep(ctx, ctx.out / name, manifest_path)
-    (ctx.out / "truth").mkdir(exist_ok=True)
-    (ctx.out / "truth" / f"{suite}.json").write_text(json.dumps(truth))
-    return name, {"generator": name, "params": params}
+    write_json_atomic(ctx.out / "truth" / f"{suite}.json", truth, indent=None)
+    return name, {"generator": name, "params": params, "truth": f"truth/{suite}.json"}
 
 
 def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path, source):
@@ -101,7 +104,8 @@ def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: P
     folder = repo_id.replace("/", "__")
     _link_tree(src, ctx.out / folder)
     _verify_or_keep(ctx, ctx.out / folder, manifest_path)
-    return folder, {"revision": revision, "source": str(src)}
+    # the params say where the copy came from; the resolved path (hub cache, home folder) is this machine's
+    return folder, {"revision": revision, "source": f"{source}/{repo_id}" if source else "hub"}, str(src)
 
 
 def _link_tree(src: Path, dest: Path) -> None:
@@ -122,7 +126,7 @@ def _verify_or_keep(ctx: StageContext, folder: Path, manifest_path: Path) -> Non
     try:
         hashes.verify_against(folder, manifest_path)
     except hashes.DataIntegrityError as exc:
-        kept = ctx.root / ".graftbench" / "rejected" / f"{folder.name}-{time.strftime('%Y%m%dT%H%M%S')}"
+        kept = ctx.store_root / "rejected" / f"{folder.name}-{time.strftime('%Y%m%dT%H%M%S')}"
         kept.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(str(folder), kept)
         raise hashes.DataIntegrityError(f"{exc}. The rejected copy is kept at {kept} for inspection "

@@ -7,18 +7,20 @@ from __future__ import annotations
 
 import json
 
+from graftbench.atomic import write_json_atomic
 from graftbench.data import frame_cache
 from graftbench.engine.context import StageContext
 
 
 def run(ctx: StageContext) -> None:
-    datasets = json.loads((ctx.inputs["fetch"] / "datasets.json").read_text())
+    fetched = ctx.input("fetch")
+    datasets = json.loads((fetched / "datasets.json").read_text())
     size = ctx.p("frames.size", int)
     cameras = ctx.p("data.features.cameras", list)
     index = {}
     for suite, info in sorted(datasets.items()):
-        meta = frame_cache.build(ctx.inputs["fetch"] / info["folder"], info["repo_id"], cameras, size,
+        meta = frame_cache.build(fetched / info["folder"], info["repo_id"], cameras, size,
                                  ctx.out / suite, progress=lambda it, desc: ctx.progress(it, f"{suite} {desc}"))
         index[suite] = {"folder": suite, "frames": meta["frames"], "size": size, "cameras": cameras}
         ctx.log(f"{suite}: cached {meta['frames']} frames x {len(cameras)} cameras at {size}x{size}")
-    (ctx.out / "frames.json").write_text(json.dumps(index, indent=1, sort_keys=True))
+    write_json_atomic(ctx.out / "frames.json", index)

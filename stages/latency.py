@@ -4,6 +4,7 @@ Median of `latency.iterations` forwards of one 224x224 image (after `latency.war
 ones), bf16 autocast on CUDA and fp32 on CPU, labelled with the device it ran on. Latency does
 not depend on the weights, so the encoders are built with random weights (no download).
 Parameter counts are the loaded encoders' (classifier removed), as in the confound table.
+latency.json is the one measured output: its times are this run's, on the device its label names.
 """
 from __future__ import annotations
 
@@ -15,21 +16,23 @@ import time
 import torch
 
 from graftbench.engine.context import StageContext
-from graftbench.graft.encoders import build_encoder, parameter_count
+from graftbench.graft.encoders import NATIVE, build_encoder, parameter_count
+from graftbench.recipe.precision import autocast
+
+PRECISION = {"cuda": "bf16", "cpu": "fp32"}  # what the latency table reports, whatever the training precision
 
 
 def device_label(device: str, threads: int) -> str:
     if device == "cuda":
-        return f"{torch.cuda.get_device_name(0)} (CUDA, bf16 autocast)"
-    return f"{platform.processor() or platform.machine()} CPU, {threads} thread(s), fp32"
+        return f"{torch.cuda.get_device_name(0)} (CUDA, {PRECISION[device]} autocast)"
+    return f"{platform.processor() or platform.machine()} CPU, {threads} thread(s), {PRECISION[device]}"
 
 
 def measure(encoder, device: str, size: int, iterations: int, warmup: int) -> float:
     """Median forward time in milliseconds of one (1, 3, size, size) image."""
     x = torch.rand(1, 3, size, size, device=device) * 2 - 1
-    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else torch.autocast("cpu", enabled=False)
     times = []
-    with torch.no_grad(), autocast:
+    with torch.no_grad(), autocast(device, PRECISION[device]):
         for i in range(warmup + iterations):
             if device == "cuda":
                 torch.cuda.synchronize()
@@ -47,7 +50,7 @@ def run(ctx: StageContext) -> None:
     threads = int(cfg.get("threads", 1))
     torch.set_num_threads(threads)
     device = "cuda" if torch.cuda.is_available() else "cpu"
-    names = [e for e in ctx.p("encoders", dict) if e != "native"]  # every candidate the profile configures
+    names = [e for e in ctx.p("encoders", dict) if e != NATIVE.name]  # every candidate the profile configures
     result = {"device": device_label(device, threads), "size": cfg["size"], "iterations": cfg["iterations"],
               "warmup": cfg["warmup"], "encoders": {}}
     for name in ctx.progress(names, "encoders"):
@@ -55,4 +58,5 @@ def run(ctx: StageContext) -> None:
         result["encoders"][name] = {"latency_ms": measure(encoder, device, cfg["size"], cfg["iterations"], cfg["warmup"]),
                                     "params_m": parameter_count(encoder) / 1e6}
         ctx.log(f"{name}: {result['encoders'][name]['latency_ms']:.2f} ms on {result['device']}")
+    # not sorted: the encoders stay in the profile's order, which the latency table keeps
     (ctx.out / "latency.json").write_text(json.dumps(result, indent=1))

@@ -6,6 +6,7 @@ latexmk's log, which names the offending line.
 """
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 
@@ -21,10 +22,14 @@ def run(ctx: StageContext) -> None:
     build.mkdir(parents=True)
     for tex in sorted((ctx.root / "paper").glob("*.tex")):
         shutil.copy2(tex, build / tex.name)
-    shutil.copytree(ctx.inputs["stats"] / "generated", build / "generated")
-    shutil.copy2(ctx.inputs["stats"] / "stats.json", build / "stats.json")
+    stats = ctx.input("stats")
+    shutil.copytree(stats / "generated", build / "generated")
+    shutil.copy2(stats / "stats.json", build / "stats.json")
     cmd = ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-file-line-error", "report.tex"]
-    done = subprocess.run(cmd, cwd=build, capture_output=True, text=True)
+    # a fixed date (pdfTeX honours SOURCE_DATE_EPOCH for CreationDate, ModDate and the trailer ID), so
+    # the same tables and figures always give the same PDF bytes
+    env = dict(os.environ, SOURCE_DATE_EPOCH="0", FORCE_SOURCE_DATE="1")
+    done = subprocess.run(cmd, cwd=build, capture_output=True, text=True, env=env)
     if done.returncode != 0 or not (build / "report.pdf").is_file():
         log = (build / "report.log").read_text(errors="replace") if (build / "report.log").exists() else done.stdout
         raise RuntimeError("latexmk failed on paper/report.tex:\n" + "\n".join(log.splitlines()[-25:]))

@@ -1,9 +1,12 @@
-"""stats: every table, statistic and figure of the report, from the results rows only.
+"""stats: every table, statistic and figure of the report, from the cells' results rows only.
 
-Inputs: the evaluate rows (the lines of results/<profile>/runs.jsonl), the controls gaps, the
-encoder latencies, and each run's training-loss channel from its MCAP log. Nothing is
-recomputed from a model. Writes stats.json (all numbers), generated/*.tex (tables, for the
-report) and generated/fig_*.{png,pdf} (figures, each naming the results it came from).
+Inputs: each evaluate cell's results row (run.json: the line of results/<profile>/runs.jsonl
+without the provenance the engine joins in), the controls gaps, the encoder latencies, each run's
+training-loss channel from its MCAP log, and the fetched datasets (re-hashed). Nothing is
+recomputed from a model. The study's vocabulary -- the headline encoder pair, the controls'
+reference encoder and seed -- comes from freeze.yaml's `study` block. Writes stats.json (all
+numbers), generated/*.tex (tables, for the report) and generated/fig_*.{png,pdf} (figures, each
+naming the results it came from).
 """
 from __future__ import annotations
 
@@ -13,37 +16,31 @@ from collections import defaultdict
 
 import numpy as np
 
+from graftbench.atomic import write_json_atomic
 from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import ENCODERS
 from graftbench.recipe import mcap_log
 from graftbench.stats import bootstrap, figures, latex, released, tables
-from graftbench.stats.compare import compare, data_checks, released_values, stamp_checks
+from graftbench.stats.compare import compare, data_checks, random_weights, released_values
 
 RANDOM_WEIGHTS_NOTE = ("Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
                        "trained briefly on the synthetic suites) and the suites are synthetic. Every number here "
                        "exercises the pipeline; the rankings carry no meaning about the encoders.")
-
-
-def random_weights(encoders: dict, backbones: dict) -> bool:
-    """True unless every candidate encoder is pretrained and every backbone is a released one."""
-    from ..backbones.smolvla import VARIANTS
-    local = set(VARIANTS) | {"tiny"}
-    return (any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != "native")
-            or any(cfg.get("variant") in local for cfg in backbones.values()))
+RANDOM_WEIGHTS_CAVEAT = "random weights / synthetic suites"
 
 
 def _rows(ctx: StageContext) -> tuple[list[tuple[dict, object]], str]:
-    """(row, evaluate folder) per fresh evaluate cell in matrix order, and the log's text: the same
-    bytes as results/<profile>/runs.jsonl (each cell's run.json line, in that order)."""
-    texts = {folder: (folder / "run.json").read_text() for folder in ctx.inputs["evaluate"].values()}
+    """(row, evaluate folder) per evaluate cell, in the order the engine lists them, and the rows'
+    text (each cell's run.json line, in that order): what the results digest is computed over."""
+    texts = {folder: (folder / "run.json").read_text() for folder in ctx.inputs_by_cell("evaluate").values()}
     return [(json.loads(text), folder) for folder, text in texts.items()], "".join(texts.values())
 
 
-def _effect_sizes(summary: dict, rows: list[dict]) -> dict:
-    """SigLIP vs DINOv2 per (backbone, suite) where both cells have more than one seed."""
+def _effect_sizes(summary: dict, rows: list[dict], pair: tuple[str, str]) -> dict:
+    """The headline pair per (backbone, suite) where both cells have more than one seed."""
     out = {}
     for b, s in sorted({(r["backbone"], r["suite"]) for r in rows}):
-        a, d = (b, s, "siglip_base", "P1"), (b, s, "dinov2_small", "P1")
+        a, d = (b, s, pair[0], "P1"), (b, s, pair[1], "P1")
         if a in summary and d in summary and summary[a]["n"] > 1:
             out[f"{b}/{s}"] = tables.effect_sizes(summary, a, d)
     return out
@@ -63,8 +60,11 @@ def _loss_curves(pairs) -> dict:
     return dict(curves)
 
 
-def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, freeze_digest: str, profile: str,
+def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, study: dict, profile: str, source: str,
             random: bool = True) -> dict:
+    """`study`: freeze.yaml's study block (headline_pair, controls); `source`: the results' name."""
+    pair = tuple(study["headline_pair"])
+    seed = int(study["controls"]["seed"])
     summary = tables.cell_summary(rows)
     meta = {e: {"params_m": v["params_m"], "latency_ms": v["latency_ms"],
                 "imagenet_top1": ENCODERS[e].imagenet_top1} for e, v in latency["encoders"].items()}
@@ -73,31 +73,31 @@ def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, freeze_
     checked = released.verify()
     return {
         "profile": profile,
+        "study": {"headline_pair": list(pair), "controls": dict(study["controls"])},
         "note": RANDOM_WEIGHTS_NOTE.format(profile=profile) if random else "",
         "cells": [{"backbone": b, "suite": s, "encoder": e, "protocol": p, **c}
                   for (b, s, e, p), c in sorted(summary.items())],
-        "directional": {f"{b}/{s}": v for (b, s), v in tables.directional(rows).items()},
+        "directional": {f"{b}/{s}": v for (b, s), v in tables.directional(rows, *pair).items()},
         "rank_correlation": ranks,
         "top1_transfer": {s: tables.top1_transfer(rows, summary, s) for s in suites},
-        "effect_sizes": _effect_sizes(summary, rows),
+        "effect_sizes": _effect_sizes(summary, rows, pair),
         "confounds": tables.confounds(summary, meta),
         "latency": latency,
         "native_anchor": tables.native_anchor(summary),
         "sanity": gaps,
-        "p2": tables.protocol_pairs(rows, "P2", "P1"),
-        "pooling": {head: tables.protocol_pairs(rows, head, "avgpool_ablation") for head in ("attnpool", "perceiver")},
-        "bootstrap": bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"]),
+        "p2": tables.protocol_pairs(rows, "P2", "P1", seed),
+        "pooling": {head: tables.protocol_pairs(rows, head, "avgpool_ablation", seed) for head in ("attnpool", "perceiver")},
+        "bootstrap": bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"], [pair]),
         "seed_sufficiency": tables.seed_sufficiency(summary),
         "released_claims": {"pass": sum(r.status == "pass" for r in checked),
                             "fail": sum(r.status != "pass" for r in checked),
                             "failed": [r.id for r in checked if r.status != "pass"]},
-        "released_comparison": _comparison(rows, profile),
-        "stamps": stamp_checks(rows, freeze_digest),
+        "released_comparison": _comparison(rows, profile, source, RANDOM_WEIGHTS_CAVEAT if random else ""),
     }
 
 
-def _comparison(rows: list[dict], profile: str) -> dict:
-    cmp = compare(rows, released_values(), profile)
+def _comparison(rows: list[dict], profile: str, source: str, caveat: str) -> dict:
+    cmp = compare(rows, released_values(), profile, source=source, caveat=caveat)
     cells = [r for r in cmp if r["id"].startswith("result:")]
     top = [r for r in cmp if r["id"].startswith("top1:")]
     return {"compared": sum(r["recomputed"] != "not run" for r in cells), "within": sum(r["status"] == "pass" for r in cells),
@@ -106,25 +106,30 @@ def _comparison(rows: list[dict], profile: str) -> dict:
 
 def write_tables(stats: dict, out) -> list[str]:
     imagenet = {e: s.imagenet_top1 for e, s in ENCODERS.items()}
+    pair = tuple(stats["study"]["headline_pair"])
+    controls = stats["study"]["controls"]
+    seed = controls["seed"]
     parts = {
         "tab_main.tex": latex.main_table(stats["cells"]),
-        "tab_directional.tex": latex.directional_table(stats["directional"], stats["effect_sizes"]),
+        "tab_directional.tex": latex.directional_table(stats["directional"], stats["effect_sizes"], pair),
         "tab_rank.tex": latex.rank_table(stats["rank_correlation"], stats["top1_transfer"]),
         "tab_latency.tex": latex.latency_table(stats["latency"], imagenet),
         "tab_confound.tex": latex.confound_table(stats["confounds"], stats["latency"]["device"]),
         "tab_native.tex": latex.native_table(stats["native_anchor"]),
-        "tab_sanity.tex": latex.sanity_table(stats["sanity"]),
+        "tab_sanity.tex": latex.sanity_table(stats["sanity"], controls["encoder"], seed),
         "tab_p2.tex": latex.pairs_table(stats["p2"], "P2", "P1", "Rank-8 LoRA inside the encoder (P2) against the "
-                                        "frozen encoder (P1), seed 42.", "tab:gen_p2"),
+                                        f"frozen encoder (P1), seed {seed}.", "tab:gen_p2"),
         "tab_pool_attn.tex": latex.pairs_table(stats["pooling"]["attnpool"], "attnpool", "avgpool_ablation",
-                                               "Attention pooling against average pooling, seed 42.", "tab:gen_attnpool"),
+                                               f"Attention pooling against average pooling, seed {seed}.",
+                                               "tab:gen_attnpool"),
         "tab_pool_perceiver.tex": latex.pairs_table(stats["pooling"]["perceiver"], "perceiver", "avgpool_ablation",
-                                                    "Perceiver resampler against average pooling, seed 42.",
+                                                    f"Perceiver resampler against average pooling, seed {seed}.",
                                                     "tab:gen_perceiver"),
         "tab_bootstrap.tex": latex.bootstrap_table(stats["bootstrap"]),
         "tab_seeds.tex": latex.seeds_table(stats["seed_sufficiency"]),
-        "tab_verification.tex": latex.verification_table(stats["released_claims"], stats["released_comparison"],
-                                                         {**stats["stamps"], "data_ok": stats.get("data_ok", True)}),
+        "tab_verification.tex": latex.verification_table(
+            stats["released_claims"], stats["released_comparison"],
+            {"rows": stats["source"]["rows"], "exploratory": stats["exploratory"], "data_ok": stats.get("data_ok", True)}),
     }
     for name, text in parts.items():
         (out / name).write_text(text)
@@ -139,27 +144,29 @@ def write_tables(stats: dict, out) -> list[str]:
 
 
 def run(ctx: StageContext) -> None:
-    pairs, log_text = _rows(ctx)
+    pairs, rows_text = _rows(ctx)
     rows = [r for r, _ in pairs]
     if not rows:
         raise ValueError("no evaluate rows: run `graftbench run evaluate` first")
-    gaps = json.loads((ctx.inputs["controls"] / "controls.json").read_text())["gaps"]
-    latency = json.loads((ctx.inputs["latency"] / "latency.json").read_text())
-    stats = compute(rows, gaps, latency, ctx.p("stats.bootstrap", dict), ctx.stamp["freeze_digest"], ctx.profile,
+    gaps = json.loads((ctx.input("controls") / "controls.json").read_text())["gaps"]
+    latency = json.loads((ctx.input("latency") / "latency.json").read_text())
+    ref = ctx.result_ref("runs.jsonl")
+    stats = compute(rows, gaps, latency, ctx.p("stats.bootstrap", dict), ctx.freeze["study"], ctx.profile, ref,
                     random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)))
-    digest = hashlib.sha256(log_text.encode()).hexdigest()
-    fetched = ctx.inputs["fetch"] / "datasets.json"
-    stats["data"] = data_checks(fetched, ctx.root)
+    digest = hashlib.sha256(rows_text.encode()).hexdigest()
+    stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root)
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])
-    stats["source"] = {"results": f"results/{ctx.profile}/runs.jsonl", "rows": len(rows), "sha256": digest}
+    stats["exploratory"] = ctx.exploratory
+    stats["source"] = {"results": ref, "rows": len(rows), "sha256": digest,
+                       "sha256_of": "the cells' result rows (each evaluate cell's run.json, concatenated in order)"}
     gen = ctx.out / "generated"
     gen.mkdir()
-    source = f"results/{ctx.profile}/runs.jsonl ({len(rows)} rows, sha256 {digest[:12]})"
+    source = f"{ref} ({len(rows)} rows, rows sha256 {digest[:12]})"
     made = write_tables(stats, gen)  # after stats["source"]: numbers.tex names the results log
     made += figures.ranking_bars(stats["cells"], gen, source)
     made += figures.native_vs_best(stats["native_anchor"], gen, source)
     made += figures.latency_scatter(stats["cells"], latency, gen, source)
     made += figures.loss_curves(_loss_curves(pairs), gen, source)
     stats["generated"] = made
-    (ctx.out / "stats.json").write_text(json.dumps(stats, indent=1, sort_keys=True, default=str))
+    write_json_atomic(ctx.out / "stats.json", stats)
     ctx.log(f"{len(rows)} rows -> {len(made)} tables/figures" + (f"  [{stats['note'][:60]}...]" if stats["note"] else ""))

@@ -111,6 +111,7 @@ class Pretrain:
     batch: int = field(metadata=POSITIVE)
     seed: int = field(metadata=SEED)
     weight_decay: float = field(default=0.0, metadata={"min": 0})
+    checkpoint_every: int | None = field(default=None, metadata=POSITIVE)  # resume points for a long base training
 
 
 @dataclass

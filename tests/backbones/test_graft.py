@@ -14,7 +14,7 @@ from graftbench.backbones.features import Features
 FEATURES = Features(("observation.images.image", "observation.images.wrist_image"), state_dim=8, action_dim=7, chunk=50)
 GRID = {"smolvla": 8, "pi05": 8}  # the tiny towers' own token counts (8x8)
 _STAT = {"mean": [0.0] * 8, "std": [1.0] * 8, "min": [-1.0] * 8, "max": [1.0] * 8, "q01": [-1.0] * 8, "q99": [1.0] * 8}
-STATS = {"observation.state": _STAT, "action": {k: v[:7] for k, v in _STAT.items()}}
+NORM_STATS = {"observation.state": _STAT, "action": {k: v[:7] for k, v in _STAT.items()}}
 
 CASES = ([("P1", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]
          + [("P2", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]  # LoRA on every architecture
@@ -43,7 +43,7 @@ def _image_tokens(built, batch):
 
 @pytest.fixture(scope="module", params=["smolvla", "pi05"])
 def backbone(request):
-    native = build(request.param, "tiny", {"protocol": "native", "grid": GRID[request.param]}, FEATURES, STATS)
+    native = build(request.param, "tiny", {"protocol": "native", "grid": GRID[request.param]}, FEATURES, NORM_STATS)
     shape = tuple(_image_tokens(native, native.preprocessor(_batch())).shape)
     return request.param, shape
 
@@ -52,7 +52,7 @@ def backbone(request):
 def test_graft(backbone, protocol, encoder, tmp_path):
     name, native_shape = backbone
     torch.manual_seed(0)
-    built = build(name, "tiny", {"protocol": protocol, "encoder": encoder, "grid": GRID[name]}, FEATURES, STATS)
+    built = build(name, "tiny", {"protocol": protocol, "encoder": encoder, "grid": GRID[name]}, FEATURES, NORM_STATS)
     policy = built.policy
     batch = built.preprocessor(_batch())
 
@@ -107,7 +107,7 @@ def test_graft(backbone, protocol, encoder, tmp_path):
 
 @pytest.mark.parametrize("name", ["smolvla", "pi05"])
 def test_a_checkpoint_with_a_different_graft_does_not_load(name, tmp_path):
-    built = build(name, "tiny", {"protocol": "P1", "encoder": "repvit_m1", "grid": GRID[name]}, FEATURES, STATS)
+    built = build(name, "tiny", {"protocol": "P1", "encoder": "repvit_m1", "grid": GRID[name]}, FEATURES, NORM_STATS)
     built.policy.save_pretrained(tmp_path)
     spec = json.loads((tmp_path / "graft.json").read_text())
     (tmp_path / "graft.json").write_text(json.dumps(dict(spec, protocol="attnpool")))
@@ -121,7 +121,7 @@ def test_a_checkpoint_with_a_different_graft_does_not_load(name, tmp_path):
 def test_lerobots_own_loader_would_silently_lose_the_graft(tmp_path):
     """Why the subclasses exist: lerobot's from_pretrained is non-strict and knows no graft."""
     from lerobot.policies.smolvla import SmolVLAPolicy
-    built = build("smolvla", "tiny", {"protocol": "P1", "encoder": "repvit_m1", "grid": 8}, FEATURES, STATS)
+    built = build("smolvla", "tiny", {"protocol": "P1", "encoder": "repvit_m1", "grid": 8}, FEATURES, NORM_STATS)
     built.policy.save_pretrained(tmp_path)
     plain = SmolVLAPolicy.from_pretrained(tmp_path)
     assert not hasattr(plain.model.vlm_with_expert, "grafted_vision")

@@ -36,11 +36,11 @@ def test_window_counts_by_hand():
         sp.window_starts(eps, 50, "sliding")
 
 
-def test_stats_use_training_frames_and_true_quantiles():
+def test_norm_stats_use_training_frames_and_true_quantiles():
     rng = np.random.default_rng(0)
     values = np.concatenate([rng.normal(0, 1, (100, 2)), rng.normal(5, 1, (300, 2))])
     episode = np.repeat([0, 1], [100, 300])
-    s = sp.stats(values, episode)
+    s = sp.norm_stats(values, episode)
     np.testing.assert_allclose(s["q01"], np.quantile(values, 0.01, axis=0))
     np.testing.assert_allclose(s["mean"], values.mean(0))
     lerobot_rule = (np.quantile(values[:100], 0.01, axis=0) * 100 + np.quantile(values[100:], 0.01, axis=0) * 300) / 400
@@ -61,12 +61,12 @@ def test_split_stage_outputs(smoke):
             starts = np.load(out_dir(smoke, "split") / "windows" / f"{suite}_{part}.npy")
             hand = sum(eps[e]["length"] - 49 for e in s[f"{part}_episodes"])
             assert len(starts) == s["windows"][part] == hand
-        # statistics come from the training episodes only
+        # normalisation statistics come from the training episodes only
         cols = lerobot_io.read_columns(root)
         train = np.isin(cols["episode_index"], s["train_episodes"])
-        stats = json.loads((out_dir(smoke, "split") / "stats" / f"{suite}.json").read_text())
-        np.testing.assert_allclose(stats["action"]["mean"], cols["action"][train].mean(0), rtol=1e-5, atol=1e-6)
-        assert not np.allclose(stats["action"]["mean"], cols["action"].mean(0), atol=1e-6)
+        norm_stats = json.loads((out_dir(smoke, "split") / sp.NORM_STATS_DIR / f"{suite}.json").read_text())
+        np.testing.assert_allclose(norm_stats["action"]["mean"], cols["action"][train].mean(0), rtol=1e-5, atol=1e-6)
+        assert not np.allclose(norm_stats["action"]["mean"], cols["action"].mean(0), atol=1e-6)
     assert (smoke.results_dir / "split.json").read_text() == (out_dir(smoke, "split") / "split.json").read_text()
 
 

@@ -20,7 +20,18 @@ def encoders():
 def test_registry_is_the_pre_registered_pool():
     import yaml
     from tests.conftest import ROOT
-    assert set(ENCODERS) == set(yaml.safe_load((ROOT / "freeze.yaml").read_text())["encoders"])
+    assert set(ENCODERS) == set(yaml.safe_load((ROOT / "freeze.yaml").read_text())["axes"]["encoder"])
+
+
+def test_registry_carries_the_report_vocabulary():
+    """Display names and colours live on the registry entries, the native tower's included."""
+    from graftbench.graft.encoders import NATIVE, colour, display_name, spec
+    names = [*ENCODERS, NATIVE.name]
+    assert all(spec(n).display and spec(n).colour for n in names)
+    assert len({colour(n) for n in names}) == len(names), "every encoder its own colour"
+    assert display_name("siglip_base") == "SigLIP-B/16" and display_name("native") == "native"
+    assert display_name("not_registered") == "not_registered" and colour("not_registered") is None
+    assert NATIVE.name not in ENCODERS  # the native tower is built by the backbone, not by build_encoder
 
 
 @pytest.mark.parametrize("name", sorted(LOADED_M))

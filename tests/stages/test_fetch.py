@@ -62,8 +62,11 @@ def test_local_source_copy_is_verified_and_linked(hub_copy, tmp_path):
 def test_tampered_source_file_is_refused(hub_copy, tmp_path):
     src, manifest = hub_copy
     (src / "meta" / "info.json").write_text((src / "meta" / "info.json").read_text().replace('"fps": 10', '"fps": 11'))
-    msg = _fails(_workspace(tmp_path, manifest), "meta/info.json: sha256")
+    ws = _workspace(tmp_path, manifest)
+    msg = _fails(ws, "meta/info.json: sha256")
     assert "expected" in msg
+    kept = list((ws.store.root / "rejected").iterdir())  # kept for inspection under the store, not the repository
+    assert len(kept) == 1 and kept[0].name.startswith("local__synthetic_object-") and str(kept[0]) in msg
 
 
 def test_truncated_parquet_is_refused(hub_copy, tmp_path):

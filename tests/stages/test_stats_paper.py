@@ -6,6 +6,7 @@ fetched data, frames, features and tiny bases are reused.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import subprocess
@@ -14,6 +15,7 @@ import pytest
 import yaml
 
 from ..conftest import ROOT
+from .test_train_evaluate import RUN_KEYS
 
 MINI_MATRIX = {
     "bases": [{"backbone": "smolvla", "suite": "spatial"}, {"backbone": "pi05", "suite": "object"}],
@@ -51,7 +53,26 @@ def test_stats_come_from_the_results_log(reported):
     assert cell["mean"] == pytest.approx(sum(values) / 2) and cell["n"] == 2
     assert "carry no meaning" in stats["note"]
     assert stats["released_claims"]["fail"] == len(stats["released_claims"]["failed"]) > 0
-    assert stats["data_ok"] and stats["stamps"]["freeze_ok"] == 3
+    assert stats["data_ok"] and stats["exploratory"] is False and "stamps" not in stats
+    # the digest is over the cells' result rows: the log's lines less what the engine joins in
+    own = "".join(json.dumps({k: v for k, v in r.items() if k in RUN_KEYS}, sort_keys=True) + "\n" for r in rows)
+    assert stats["source"]["sha256"] == hashlib.sha256(own.encode()).hexdigest()
+    assert stats["source"]["results"] == f"results/{reported.profile.name}/runs.jsonl"
+    assert stats["study"]["headline_pair"] == ["siglip_base", "dinov2_small"]
+
+
+def test_stats_outputs_are_reproducible(reported):
+    """Same rows, same bytes: stats.json and every generated table and figure (no dates, no host facts)."""
+    from graftbench.engine.hashing import tree_digests
+    out = _out(reported, "stats")
+    before = tree_digests(out)
+    report = reported.run(["stats"], force=True)
+    assert not report.failed, report.failed
+    assert tree_digests(_out(reported, "stats")) == before
+    pdf = (_out(reported, "paper") / "report.pdf").read_bytes()
+    report = reported.run(["paper"], force=True)
+    assert not report.failed, report.failed
+    assert (_out(reported, "paper") / "report.pdf").read_bytes() == pdf
 
 
 def test_figures_name_their_results(reported):

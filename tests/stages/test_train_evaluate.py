@@ -1,5 +1,6 @@
-"""train / evaluate / controls on the smoke profile: results rows, MCAP logs, Rerun recordings,
-the feature cache's equivalence, and bitwise resume after SIGKILL."""
+"""train / evaluate / controls on the smoke profile: results rows (deterministic outputs, provenance
+and notes joined by the engine), MCAP logs, Rerun recordings, the grid cache's equivalence, and
+bitwise resume after SIGKILL."""
 from __future__ import annotations
 
 import copy
@@ -18,9 +19,20 @@ import yaml
 from graftbench.recipe import mcap_log
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir
 
-ROW_KEYS = {"backbone", "suite", "encoder", "protocol", "seed", "val_mse", "val_l1", "val_mse_norm", "val_l1_norm",
-            "n_windows", "wall_time_s", "peak_memory", "trainable_params", "cache_key", "commit", "freeze_digest",
-            "exploratory", "per_episode"}
+# what run.json holds: only what the inputs determine
+RUN_KEYS = {"backbone", "suite", "encoder", "protocol", "seed", "val_mse", "val_l1", "val_mse_norm", "val_l1_norm",
+            "n_windows", "n_values", "per_episode", "trainable_params", "steps"}
+# what the engine joins into each line of the published log
+PROVENANCE = {"cache_key", "commit", "describe", "dirty", "freeze_digest", "exploratory", "profile", "settings", "notes"}
+TRAIN_KEYS = {"losses", "steps", "trainable_params", "encoder_path"}
+
+
+def test_outputs_hold_only_what_the_inputs_determine(evaluated):
+    for cell in SMOKE_CELLS.values():
+        row = json.loads((out_dir(evaluated, "evaluate", cell) / "run.json").read_text())
+        assert set(row) == RUN_KEYS, set(row) ^ RUN_KEYS
+        summary = json.loads((out_dir(evaluated, "train", cell) / "train.json").read_text())
+        assert set(summary) == TRAIN_KEYS, set(summary) ^ TRAIN_KEYS
 
 
 def test_results_log_rows(evaluated):
@@ -29,9 +41,12 @@ def test_results_log_rows(evaluated):
              for r in rows}
     assert set(SMOKE_CELLS.values()) <= cells
     for r in rows:
-        assert ROW_KEYS <= set(r), ROW_KEYS - set(r)
+        assert set(r) >= RUN_KEYS | PROVENANCE, (RUN_KEYS | PROVENANCE) - set(r)
         assert math.isfinite(r["val_mse"]) and r["val_mse"] > 0 and r["exploratory"] is False
         assert r["freeze_digest"] == evaluated.freeze_digest
+        # the volatile facts, from the nodes' ctx.note: this cell's evaluate and its train
+        assert r["notes"]["train"]["wall_s"] > 0 and r["notes"]["train"]["resumed_from"] == 0
+        assert r["notes"]["train"]["peak_rss_mb"] > 0 and r["notes"]["evaluate"]["device"] in ("cpu", "cuda")
         n = sum(e["n"] for e in r["per_episode"].values())
         assert n == r["n_windows"] * 50 * 7
         assert sum(e["sse"] for e in r["per_episode"].values()) / n == pytest.approx(r["val_mse"], rel=1e-6)
@@ -60,8 +75,8 @@ def test_inspect_writes_a_rerun_recording(evaluated, tmp_path):
 @pytest.mark.parametrize("backbone,protocol", [("smolvla", "P1"), ("pi05", "P1"), ("smolvla", "attnpool"),
                                                ("pi05", "perceiver")])
 def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, protocol):
-    """The feature cache is an optimisation, not a different model: same batch, same noise, any head."""
-    from graftbench.recipe import token_cache
+    """The grid cache is an optimisation, not a different model: same batch, same noise, any head."""
+    from graftbench.recipe import grid_cache
     from graftbench.recipe.cell import build_cell, collate, features_of, graft_spec, load_data
     cell = dict(kv.split("=") for kv in SMOKE_CELLS[backbone].split(","))
     cell.update(seed=int(cell["seed"]), protocol=protocol)
@@ -70,22 +85,22 @@ def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, pr
     feats = features_of(prof.get("data.features"), data.chunk, prof.get("frames.size"))
     bcfg = prof.get(f"backbones.{backbone}")
     built = build_cell(cell, graft_spec(cell, bcfg, prof.get(f"encoders.{cell['encoder']}"), prof.get("train")),
-                       bcfg, feats, data.stats, "cpu")
+                       bcfg, feats, data.norm_stats, "cpu")
     features_dir = out_dir(evaluated, "features", f"suite={cell['suite']},encoder={cell['encoder']}")
-    tokens = token_cache.TokenCache(features_dir)
+    grids = grid_cache.GridCache(features_dir)
     windows = data.windows("train")
     batch = built.preprocessor(collate([windows[i] for i in range(4)]))
     frames = [int(windows.starts[i]) for i in range(4)]
     losses = []
     for cached in (False, True):
         torch.manual_seed(0)
-        with built.vision.precomputed(tokens.per_camera(frames)) if cached else torch.no_grad():
+        with built.vision.precomputed(grids.per_camera(frames)) if cached else torch.no_grad():
             losses.append(built.policy.forward(copy.deepcopy(batch))[0].item())
     assert losses[0] == pytest.approx(losses[1], rel=1e-5, abs=1e-6)
 
 
 def test_uncacheable_protocols_say_why():
-    from graftbench.recipe.token_cache import cacheable
+    from graftbench.recipe.grid_cache import cacheable
     for p in ("P1", "avgpool_ablation", "attnpool", "perceiver"):
         assert cacheable(p) == (True, "cached")
     assert cacheable("zero_image")[0] is True
@@ -129,7 +144,9 @@ def test_killed_training_resumes_bitwise(evaluated, tmp_path):
     assert resumed.keys() == uninterrupted.keys()
     assert all(torch.equal(resumed[k], uninterrupted[k]) for k in resumed)
     summary = json.loads((ws.store.out_dir(key) / "train.json").read_text())
-    assert summary["losses"] == losses and summary["resumed_from"] > 0
+    assert summary["losses"] == losses
+    # a volatile fact: in the manifest (the node's ctx.note), not in the output
+    assert ws.store.manifest(key).execution["notes"]["resumed_from"] > 0
 
 
 def test_control_gaps_by_hand():
@@ -140,7 +157,18 @@ def test_control_gaps_by_hand():
             dict(base, protocol="shuffled_image", encoder="siglip_base", val_mse=0.12),
             dict(base, protocol="native", encoder="native", val_mse=0.08),
             dict(base, protocol="native_through_interface", encoder="native", val_mse=0.04)]
-    g = gaps(rows)["b/s"]
+    g = gaps(rows, "siglip_base", 42)["b/s"]
     assert g["vision_gap"] == pytest.approx(0.5) and g["shuffle_gap"] == pytest.approx(0.2)
     assert g["wrapper_gap"] == pytest.approx(-0.5)
-    assert gaps(rows[:1])["b/s"]["vision_gap"] is None
+    assert gaps(rows[:1], "siglip_base", 42)["b/s"]["vision_gap"] is None
+    # the reference cell comes from the arguments (freeze.yaml's study.controls), not from the code
+    assert gaps(rows, "siglip_base", 43)["b/s"]["vision_gap"] is None
+    assert gaps([dict(r, encoder="dinov2_small") if r["encoder"] == "siglip_base" else r for r in rows],
+                "dinov2_small", 42)["b/s"]["vision_gap"] == pytest.approx(0.5)
+
+
+def test_controls_note_comes_from_the_fetched_data():
+    from stages.controls import synthetic_note
+    assert "spatial" in synthetic_note({"spatial": {"kind": "synthetic"}, "object": {"kind": "hub"}})
+    assert "object" not in synthetic_note({"spatial": {"kind": "synthetic"}, "object": {"kind": "hub"}})
+    assert synthetic_note({"spatial": {"kind": "hub"}}) == ""

@@ -37,3 +37,19 @@ def test_stamp_checks_count_rows_from_other_freezes():
     s = compare.stamp_checks(rows, "a")
     assert (s["rows"], s["freeze_ok"], s["commits"]) == (2, 1, 1)
     assert [r["status"] for r in compare.stamp_rows(rows, "a", "paper")] == ["fail", "pass"]
+
+
+def test_the_caller_says_where_the_rows_are_and_why_they_may_not_match():
+    values = compare.released_values()
+    out = compare.compare(_rows(values), values, "mine", source="results/mine/runs.jsonl", caveat="random weights")
+    assert all(r["note"].startswith("random weights, not expected to match") for r in out if r["id"].startswith("result:"))
+    assert all(r["where"].startswith("results/mine/runs.jsonl") for r in out if r["id"].startswith("result:"))
+    assert all(r["note"] == "" for r in compare.compare(_rows(values), values, "mine", caveat="") if r["id"].startswith("result:"))
+
+
+def test_random_weights_from_the_profile_values():
+    pretrained = {"native": {"pretrained": True}, "siglip_base": {"pretrained": True}}
+    released = {"smolvla": {"variant": "lerobot/smolvla_base"}, "pi05": {"variant": "lerobot/pi05_base"}}
+    assert not compare.random_weights(pretrained, released)
+    assert compare.random_weights({**pretrained, "repvit_m1": {"pretrained": False}}, released)
+    assert compare.random_weights(pretrained, {**released, "pi05": {"variant": "tiny"}})

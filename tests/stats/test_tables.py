@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from graftbench.stats import bootstrap, tables
+from graftbench.stats import bootstrap, latex, ranks, tables
 
 
 def _row(b, s, e, seed, mse, p="P1"):
@@ -29,17 +29,17 @@ def test_cell_summary_by_hand():
 
 
 def test_directional_counts():
-    d = tables.directional(ROWS)
+    d = tables.directional(ROWS, "siglip_base", "dinov2_small")
     assert d[("smolvla", "spatial")] == {"seeds": [42, 43], "siglip_base_lower": 2, "dinov2_small_lower": 0}
     assert d[("pi05", "spatial")] == {"seeds": [42, 43], "siglip_base_lower": 1, "dinov2_small_lower": 1}
 
 
 def test_exact_permutation_counts():
-    p = tables.permutation_p([1, 2, 3, 4], [2, 1, 3, 4])
+    p = ranks.permutation_p([1, 2, 3, 4], [2, 1, 3, 4])
     assert p["orderings"] == 24 and p["rho"] == pytest.approx(0.8)
     assert p["p_one_sided_greater"] == pytest.approx(4 / 24)   # identity + 3 adjacent swaps
     assert p["p_two_sided"] == pytest.approx(8 / 24)
-    q = tables.permutation_p([1, 2, 3], [1, 2, 3])
+    q = ranks.permutation_p([1, 2, 3], [1, 2, 3])
     assert q["p_one_sided_greater"] == pytest.approx(1 / 6) and q["p_two_sided"] == pytest.approx(2 / 6)
 
 
@@ -144,5 +144,29 @@ def test_native_anchor_and_protocol_pairs():
     a = tables.native_anchor(summary)["smolvla/object"]
     assert a["native_mean"] == pytest.approx(0.06) and a["best_encoder"] == "siglip_base"
     assert a["grafted_minus_native"] == pytest.approx(0.0605 - 0.06)
-    p = tables.protocol_pairs(rows, "P2", "P1")
+    p = tables.protocol_pairs(rows, "P2", "P1", seed=42)
     assert p == {"smolvla/object/siglip_base": {"P2": 0.05, "P1": 0.06, "P2_trainable": 10, "P1_trainable": None}}
+
+
+def test_one_permutation_test_serves_tables_and_released_claims():
+    from graftbench.stats import released
+    x, y = [0.0706, 0.0734, 0.0929, 0.1557], [0.0267, 0.0256, 0.0283, 0.0459]
+    assert released.perm_p_greater(x, y) == ranks.permutation_p(x, y)["p_one_sided_greater"]
+    assert tables.permutation_p is released.permutation_p is ranks.permutation_p
+
+
+def test_tables_name_the_pair_they_are_given():
+    """The headline pair and the controls' reference come in as arguments (freeze.yaml's study block)."""
+    rows = [_row("smolvla", "spatial", e, seed, m) for e, m in (("repvit_m1", 0.2), ("fastvit_sa12", 0.1)) for seed in (42, 43)]
+    d = tables.directional(rows, "fastvit_sa12", "repvit_m1")
+    tex = latex.directional_table({f"{b}/{s}": v for (b, s), v in d.items()}, {}, ("fastvit_sa12", "repvit_m1"))
+    assert "FastViT-SA12 lower" in tex and "RepViT-M1 lower" in tex and "SigLIP" not in tex
+    boot = bootstrap.paired_cell_intervals(
+        [{**r, "per_episode": {"0": {"sse": r["val_mse"], "n": 1.0}, "1": {"sse": r["val_mse"], "n": 1.0}}} for r in rows],
+        50, 0, [("fastvit_sa12", "repvit_m1")])
+    assert list(boot["smolvla/spatial"]["differences"]) == ["fastvit_sa12-repvit_m1"]
+    assert "FastViT-SA12 $-$ RepViT-M1" in latex.bootstrap_table(boot)
+    gaps = {"smolvla/spatial": {"P1": 0.1, "zero_image": 0.2, "shuffled_image": 0.15, "native": 0.05,
+                                "native_through_interface": 0.06, "vision_gap": 1.0, "shuffle_gap": 0.5, "wrapper_gap": 0.2}}
+    tex = latex.sanity_table(gaps, "dinov2_small", 43)
+    assert "DINOv2-S" in tex and "seed 43" in tex and "SigLIP" not in tex and "42" not in tex

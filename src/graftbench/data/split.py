@@ -15,6 +15,7 @@ import numpy as np
 from ..engine.hashing import sha256_json
 
 WINDOW_RULES = ("full_chunk", "padded")
+NORM_STATS_DIR = "norm_stats"  # the split stage's folder of <suite>.json normalisation statistics
 
 
 def split_episodes(episode_indices: list[int], val_fraction: float, seed: int) -> dict[str, list[int]]:

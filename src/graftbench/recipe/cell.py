@@ -16,8 +16,7 @@ from ..backbones import build
 from ..backbones.base import Built, GraftSpec
 from ..backbones.features import Features
 from ..data.frame_cache import FrameCache, WindowDataset
-
-NORM_STATS_DIR = "norm_stats"  # the split stage's folder of <suite>.json normalisation statistics
+from ..data.split import NORM_STATS_DIR
 
 
 @dataclasses.dataclass

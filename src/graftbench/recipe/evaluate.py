@@ -63,7 +63,7 @@ def evaluate(built, data: CellData, grids, sampling_seed: int, control_seed: int
             acc[0] += err[0][j].sum().item()
             acc[1] += err[1][j].sum().item()
             acc[2] += real[j].sum().item()
-            predictions.append({"window": i, "episode_index": ep, "frame_index": int(frames[j]),
+            predictions.append({"window": i, keys.EPISODE_INDEX: ep, keys.FRAME_INDEX: int(frames[j]),
                                 "pred": pred[j].tolist(), "gt": gt[j].tolist(),
                                 "is_pad": raw[keys.ACTION_IS_PAD][j].tolist()})
     metrics = {"val_mse": sums[0] / count, "val_l1": sums[1] / count, "val_mse_norm": sums[2] / count,

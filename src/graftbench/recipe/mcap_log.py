@@ -9,10 +9,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..data import keys
+
 LOSS_SCHEMA = {"type": "object", "properties": {"step": {"type": "integer"}, "loss": {"type": "number"}}}
 NUM_2D = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 PRED_SCHEMA = {"type": "object", "properties": {
-    "window": {"type": "integer"}, "episode_index": {"type": "integer"}, "frame_index": {"type": "integer"},
+    "window": {"type": "integer"}, keys.EPISODE_INDEX: {"type": "integer"}, keys.FRAME_INDEX: {"type": "integer"},
     "pred": NUM_2D, "gt": NUM_2D, "is_pad": {"type": "array", "items": {"type": "boolean"}}}}
 T0_NS = 1_700_000_000_000_000_000  # log times are synthetic and ordered: step / window number
 
@@ -31,7 +33,7 @@ def write(path: Path, losses: list[float], predictions: list[dict], fps: int) ->
             w.add_message(c_loss, log_time=t, publish_time=t, sequence=step,
                           data=json.dumps({"step": step + 1, "loss": loss}).encode())
         for p in predictions:
-            t = T0_NS + int(p["frame_index"] * 1e9 / fps)
+            t = T0_NS + int(p[keys.FRAME_INDEX] * 1e9 / fps)
             w.add_message(c_pred, log_time=t, publish_time=t, sequence=p["window"], data=json.dumps(p).encode())
         w.finish()
 

@@ -22,7 +22,8 @@ def save(fig, out: Path, name: str, source: str) -> list[str]:
     fig.text(0.01, 0.005, f"source: {source}", fontsize=6, color="#555555", ha="left", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     written = []
-    for ext, meta in (("png", {"Source": source}), ("pdf", {"Subject": source})):
+    # no creation date in the PDF: the same rows always give the same bytes
+    for ext, meta in (("png", {"Source": source}), ("pdf", {"Subject": source, "CreationDate": None})):
         path = out / f"{name}.{ext}"
         fig.savefig(path, dpi=150, metadata=meta)
         written.append(path.name)
