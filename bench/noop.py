@@ -5,6 +5,7 @@ times REPEATS more runs as separate processes, the way a person would type them:
 start, config loading, cache-key computation and output verification (memoised) included.
 Ends with `RESULT noop_s=<median seconds> ...`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,8 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run(args: list[str]) -> float:
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", "run", *args], cwd=ROOT,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "graftbench.cli", "run", *args], cwd=ROOT, capture_output=True, text=True
+    )
     elapsed = time.perf_counter() - t0
     if proc.returncode != 0:
         sys.exit(f"graftbench run failed:\n{proc.stderr[-2000:]}")

@@ -5,6 +5,7 @@ Every stage up to evaluate (fetch, split, frames, 8 feature caches, 4 tiny bases
 smoke profile: one per core, one thread each). Prints the wall time per stage (from the store's
 manifests) and ends with `RESULT smoke_matrix_s=... cells=...`.
 """
+
 from __future__ import annotations
 
 import argparse

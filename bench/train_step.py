@@ -11,6 +11,7 @@ Targets: cached <= 1.10 x floor, naive >= 2 x cached on the SigLIP cell.
 Ends with `RESULT naive_over_cached=.. cached_over_floor=..` (the smoke SmolVLA SigLIP cell) and
 the same per setting.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,10 +37,13 @@ NORM_STATS = {keys.OBS_STATE: _S, keys.ACTION: {k: v[:7] for k, v in _S.items()}
 
 def batch(n: int) -> dict:
     g = torch.Generator().manual_seed(0)
-    return {**{c: torch.rand(n, 3, 224, 224, generator=g) for c in CAMERAS},
-            keys.OBS_STATE: torch.rand(n, 8, generator=g) * 2 - 1,
-            keys.ACTION: torch.rand(n, 50, 7, generator=g) * 2 - 1,
-            keys.ACTION_IS_PAD: torch.zeros(n, 50, dtype=torch.bool), keys.TASK: ["pick up the block"] * n}
+    return {
+        **{c: torch.rand(n, 3, 224, 224, generator=g) for c in CAMERAS},
+        keys.OBS_STATE: torch.rand(n, 8, generator=g) * 2 - 1,
+        keys.ACTION: torch.rand(n, 50, 7, generator=g) * 2 - 1,
+        keys.ACTION_IS_PAD: torch.zeros(n, 50, dtype=torch.bool),
+        keys.TASK: ["pick up the block"] * n,
+    }
 
 
 def timed(fn, repeats: int) -> float:
@@ -54,8 +58,13 @@ def timed(fn, repeats: int) -> float:
 
 def measure(name: str, repeats: int) -> dict:
     backbone, variant, grid, micro = SETTINGS[name]
-    built = build(backbone, variant, {"protocol": "P1", "encoder": "siglip_base", "grid": grid},
-                  Features(CAMERAS, 8, 7, 50), NORM_STATS)
+    built = build(
+        backbone,
+        variant,
+        {"protocol": "P1", "encoder": "siglip_base", "grid": grid},
+        Features(CAMERAS, 8, 7, 50),
+        NORM_STATS,
+    )
     policy, vision = built.policy, built.vision
     b = built.preprocessor(batch(micro))
     prepare = policy.prepare_images if hasattr(policy, "prepare_images") else policy._preprocess_images
@@ -75,6 +84,7 @@ def measure(name: str, repeats: int) -> dict:
         opt.step()
 
     import contextlib
+
     naive = timed(lambda: step(contextlib.nullcontext), repeats)
     cached = timed(lambda: step(lambda: vision.precomputed(grids)), repeats)
 
@@ -90,8 +100,14 @@ def measure(name: str, repeats: int) -> dict:
             vision.forward = original
 
     floor = timed(lambda: step(given_tokens), repeats)
-    return {"naive_s": naive, "cached_s": cached, "floor_s": floor,
-            "naive_over_cached": naive / cached, "cached_over_floor": cached / floor, "micro_batch": micro}
+    return {
+        "naive_s": naive,
+        "cached_s": cached,
+        "floor_s": floor,
+        "naive_over_cached": naive / cached,
+        "cached_over_floor": cached / floor,
+        "micro_batch": micro,
+    }
 
 
 def main() -> None:
@@ -104,14 +120,20 @@ def main() -> None:
     for name in a.settings:
         r = measure(name, a.repeats)
         results[name] = r
-        print(f"{name:18s} micro-batch {r['micro_batch']}: naive {r['naive_s']:.3f}s  cached {r['cached_s']:.3f}s  "
-              f"floor {r['floor_s']:.3f}s  naive/cached {r['naive_over_cached']:.2f}  cached/floor {r['cached_over_floor']:.3f}",
-              flush=True)
+        print(
+            f"{name:18s} micro-batch {r['micro_batch']}: naive {r['naive_s']:.3f}s  cached {r['cached_s']:.3f}s  "
+            f"floor {r['floor_s']:.3f}s  naive/cached {r['naive_over_cached']:.2f}  cached/floor {r['cached_over_floor']:.3f}",
+            flush=True,
+        )
     head = results.get("smolvla-tiny") or next(iter(results.values()))  # the smoke SigLIP cell
-    per = " ".join(f"{n}:naive_over_cached={r['naive_over_cached']:.2f},cached_over_floor={r['cached_over_floor']:.3f}"
-                   for n, r in results.items())
-    print(f"RESULT naive_over_cached={head['naive_over_cached']:.2f} cached_over_floor={head['cached_over_floor']:.3f} "
-          f"device=cpu threads=1 {per}")
+    per = " ".join(
+        f"{n}:naive_over_cached={r['naive_over_cached']:.2f},cached_over_floor={r['cached_over_floor']:.3f}"
+        for n, r in results.items()
+    )
+    print(
+        f"RESULT naive_over_cached={head['naive_over_cached']:.2f} cached_over_floor={head['cached_over_floor']:.3f} "
+        f"device=cpu threads=1 {per}"
+    )
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ suite's training windows (`backbones.<name>.pretrain`), as the released policies
 before the study froze them, through the cells' training loop (recipe.train.fit). Output: base.json,
 and base.safetensors when trained here; wall time and memory go to the manifest (`ctx.note`).
 """
+
 from __future__ import annotations
 
 import torch
@@ -29,8 +30,9 @@ def run(ctx: StageContext) -> None:
     bcfg = ctx.p(f"backbones.{name}", dict)
     pretrain = bcfg.get("pretrain")
     if not pretrain:
-        write_json_atomic(ctx.out / "base.json", {"backbone": name, "suite": suite, "base": bcfg["variant"],
-                                                  "trained_here": False})
+        write_json_atomic(
+            ctx.out / "base.json", {"backbone": name, "suite": suite, "base": bcfg["variant"], "trained_here": False}
+        )
         ctx.log(f"base: {bcfg['variant']} as released")
         return
     data = load_data(ctx.input("split"), ctx.input("frames"), suite)
@@ -41,14 +43,34 @@ def run(ctx: StageContext) -> None:
     built = build_cell(cell, GraftSpec(protocol=PROTOCOL, grid=bcfg["pool_grid"]), bcfg, features, data.norm_stats, dev)
     built.policy.requires_grad_(True)
     checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
-    fitted = fit(built.policy, built.preprocessor, data.windows("train"), recipe, dev, checkpoints,
-                 progress=ctx.progress, log=ctx.log)
+    fitted = fit(
+        built.policy,
+        built.preprocessor,
+        data.windows("train"),
+        recipe,
+        dev,
+        checkpoints,
+        progress=ctx.progress,
+        log=ctx.log,
+    )
     ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
     from safetensors.torch import save_file
+
     # the whole state (buffers too); clones: safetensors refuses tensors that share storage (tied weights)
-    save_file({k: v.detach().cpu().clone().contiguous() for k, v in built.policy.state_dict().items()},
-              ctx.out / "base.safetensors")
+    save_file(
+        {k: v.detach().cpu().clone().contiguous() for k, v in built.policy.state_dict().items()},
+        ctx.out / "base.safetensors",
+    )
     losses = fitted.losses
-    write_json_atomic(ctx.out / "base.json", {"backbone": name, "suite": suite, "base": f"{bcfg['variant']} trained here",
-                                              "trained_here": True, "pretrain": pretrain, "losses": losses})
+    write_json_atomic(
+        ctx.out / "base.json",
+        {
+            "backbone": name,
+            "suite": suite,
+            "base": f"{bcfg['variant']} trained here",
+            "trained_here": True,
+            "pretrain": pretrain,
+            "losses": losses,
+        },
+    )
     ctx.log(f"pretrained {recipe.steps} steps: loss {losses[0]:.3f} -> {sum(losses[-20:]) / min(20, len(losses)):.3f}")

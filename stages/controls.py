@@ -8,6 +8,7 @@ A gap is null when one of its cells has not been run (e.g. under --only). Suites
 stage generated (datasets.json: kind synthetic, with a known truth) are named in a note: on them
 the gaps test the machinery, not the encoders.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,13 +29,22 @@ def gaps(rows: list[dict], encoder: str, seed: int) -> dict:
 
     out = {}
     for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
-        cells = {protocol: index.get((backbone, suite, protocol, enc, seed))
-                 for protocol, enc in ((REFERENCE, encoder), ("zero_image", encoder), ("shuffled_image", encoder),
-                                       ("native", NATIVE.name), ("native_through_interface", NATIVE.name))}
-        out[f"{backbone}/{suite}"] = {**cells,
-                                      "vision_gap": rel(cells["zero_image"], cells[REFERENCE]),
-                                      "shuffle_gap": rel(cells["shuffled_image"], cells[REFERENCE]),
-                                      "wrapper_gap": rel(cells["native_through_interface"], cells["native"])}
+        cells = {
+            protocol: index.get((backbone, suite, protocol, enc, seed))
+            for protocol, enc in (
+                (REFERENCE, encoder),
+                ("zero_image", encoder),
+                ("shuffled_image", encoder),
+                ("native", NATIVE.name),
+                ("native_through_interface", NATIVE.name),
+            )
+        }
+        out[f"{backbone}/{suite}"] = {
+            **cells,
+            "vision_gap": rel(cells["zero_image"], cells[REFERENCE]),
+            "shuffle_gap": rel(cells["shuffled_image"], cells[REFERENCE]),
+            "wrapper_gap": rel(cells["native_through_interface"], cells["native"]),
+        }
     return out
 
 
@@ -43,9 +53,11 @@ def synthetic_note(datasets: dict) -> str:
     synthetic = sorted(s for s, d in datasets.items() if d.get("kind") == "synthetic")
     if not synthetic:
         return ""
-    return (f"synthetic suites ({', '.join(synthetic)}; their truth is known: fetch's truth/<suite>.json): these "
-            "gaps test the machinery -- whether the policy reads the signal the generator put in the image -- "
-            "and say nothing about the encoders on real data")
+    return (
+        f"synthetic suites ({', '.join(synthetic)}; their truth is known: fetch's truth/<suite>.json): these "
+        "gaps test the machinery -- whether the policy reads the signal the generator put in the image -- "
+        "and say nothing about the encoders on real data"
+    )
 
 
 def run(ctx: StageContext) -> None:

@@ -5,6 +5,7 @@ the trainable parameter count and the step budget. The engine joins each row wit
 (cache key, commit, freeze digest, exploratory flag, profile, settings) and the nodes' notes
 (wall time, memory, device) into results/<profile>/runs.jsonl.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,17 @@ def run(ctx: StageContext) -> None:
     trained = json.loads((train_dir / "train.json").read_text())
     cfg = ctx.p("evaluate", dict)
     t0 = time.perf_counter()
-    metrics, predictions = evaluate(built, data, grids, cfg["sampling_seed"], cfg["control_seed"], cfg["batch_size"],
-                                    dev, prec, progress=ctx.progress)
+    metrics, predictions = evaluate(
+        built,
+        data,
+        grids,
+        cfg["sampling_seed"],
+        cfg["control_seed"],
+        cfg["batch_size"],
+        dev,
+        prec,
+        progress=ctx.progress,
+    )
     ctx.note(wall_s=round(time.perf_counter() - t0, 3), device=dev, **peak_memory_mb(dev))
     row = {**ctx.cell, **metrics, "trainable_params": trained["trainable_params"], "steps": trained["steps"]}
     write_json_atomic(ctx.out / "run.json", row, indent=None)

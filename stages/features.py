@@ -2,6 +2,7 @@
 (encoder, suite) cell, shared by every backbone, seed, head and cacheable protocol
 (recipe.grid_cache).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,18 +20,28 @@ def run(ctx: StageContext) -> None:
     torch.set_num_threads(ctx.p("features.threads", int))
     cell = ctx.cell
     enc_cfg = ctx.p(f"encoders.{cell['encoder']}", dict)
-    spec = GraftSpec(protocol="P1", encoder=cell["encoder"], pretrained=bool(enc_cfg.get("pretrained")),
-                     weights_file=enc_cfg.get("weights_file"), weights_sha256=enc_cfg.get("weights_sha256"),
-                     normalisation=ctx.p("train.normalisation", str), input_size=ctx.p("train.encoder_input", int))
+    spec = GraftSpec(
+        protocol="P1",
+        encoder=cell["encoder"],
+        pretrained=bool(enc_cfg.get("pretrained")),
+        weights_file=enc_cfg.get("weights_file"),
+        weights_sha256=enc_cfg.get("weights_sha256"),
+        normalisation=ctx.p("train.normalisation", str),
+        input_size=ctx.p("train.encoder_input", int),
+    )
     data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
     encoder = frozen_encoder(spec)
     # the cells' own preprocessing (resize, normalisation); the 1x1 head is never called
-    vision = GraftedVision(InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation,
-                                         input_size=spec.input_size), encoder)
+    vision = GraftedVision(
+        InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation, input_size=spec.input_size), encoder
+    )
     frames = np.unique(np.concatenate([data.train, data.val]))
     with torch.no_grad():
-        meta = grid_cache.compute(vision, data.cache, frames, ctx.out, ctx.p("features.batch_size", int),
-                                  progress=ctx.progress)
-    write_json_atomic(ctx.out / "features.json", {**meta, "encoder": cell["encoder"], "suite": cell["suite"],
-                                                  "normalisation": spec.normalisation})
+        meta = grid_cache.compute(
+            vision, data.cache, frames, ctx.out, ctx.p("features.batch_size", int), progress=ctx.progress
+        )
+    write_json_atomic(
+        ctx.out / "features.json",
+        {**meta, "encoder": cell["encoder"], "suite": cell["suite"], "normalisation": spec.normalisation},
+    )
     ctx.log(f"{meta['frames']} frames x {len(meta['cameras'])} cameras, encoder grid {meta['grid_shape']}")

@@ -12,6 +12,7 @@ truth/<suite>.json for synthetic suites (the hidden variables that define their 
 hub copy was read from on this machine goes to the manifest (`ctx.note`), not to datasets.json.
 A copy that fails its manifest is moved to <store>/rejected/ for inspection.
 """
+
 from __future__ import annotations
 
 import os
@@ -43,11 +44,21 @@ def run(ctx: StageContext) -> None:
         doc = lerobot_io.check_features(ctx.out / folder, expected, ctx.profile_path, "data.features")
         repo_id = spec.get("repo_id", f"local/{spec.get('generator')}")
         eps = lerobot_io.episodes(ctx.out / folder, repo_id)
-        index[suite] = {"kind": kind, "folder": folder, "repo_id": repo_id, "manifest": _display(manifest_path, ctx.root),
-                        "manifest_sha256": hashes.sha256_file(manifest_path), "episodes": len(eps),
-                        "frames": int(doc["total_frames"]), "fps": doc["fps"], "codebase_version": doc["codebase_version"],
-                        **extra}
-        ctx.log(f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)")
+        index[suite] = {
+            "kind": kind,
+            "folder": folder,
+            "repo_id": repo_id,
+            "manifest": _display(manifest_path, ctx.root),
+            "manifest_sha256": hashes.sha256_file(manifest_path),
+            "episodes": len(eps),
+            "frames": int(doc["total_frames"]),
+            "fps": doc["fps"],
+            "codebase_version": doc["codebase_version"],
+            **extra,
+        }
+        ctx.log(
+            f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)"
+        )
     if read_from:
         ctx.note(read_from=read_from)
     write_json_atomic(ctx.out / "datasets.json", index)
@@ -66,16 +77,24 @@ def _required(ctx, spec: dict, field: str, key: str):
 def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path):
     name = _required(ctx, spec, field, "generator")
     if name not in synthetic.GENERATORS:
-        raise ConfigError(ctx.profile_path, f"{field}.generator", f"unknown generator {name!r}",
-                          f"one of {sorted(synthetic.GENERATORS)}")
+        raise ConfigError(
+            ctx.profile_path,
+            f"{field}.generator",
+            f"unknown generator {name!r}",
+            f"one of {sorted(synthetic.GENERATORS)}",
+        )
     params = {k: spec[k] for k in ("episodes", "length", "image_size", "seed") if k in spec}
     manifest = hashes.load_manifest(manifest_path)
     if manifest.get("params") != params:
-        raise ConfigError(ctx.profile_path, field,
-                          f"generation parameters {params} differ from {manifest.get('params')} recorded in {manifest_path}",
-                          "restore them, or regenerate the manifest: graftbench hash-data DIR --out " + str(manifest_path))
-    truth = synthetic.generate_in_subprocess(name, ctx.out, params["episodes"], tuple(params["length"]),
-                                             params["image_size"], params["seed"])
+        raise ConfigError(
+            ctx.profile_path,
+            field,
+            f"generation parameters {params} differ from {manifest.get('params')} recorded in {manifest_path}",
+            "restore them, or regenerate the manifest: graftbench hash-data DIR --out " + str(manifest_path),
+        )
+    truth = synthetic.generate_in_subprocess(
+        name, ctx.out, params["episodes"], tuple(params["length"]), params["image_size"], params["seed"]
+    )
     _verify_or_keep(ctx, ctx.out / name, manifest_path)
     write_json_atomic(ctx.out / "truth" / f"{suite}.json", truth, indent=None)
     return name, {"generator": name, "params": params, "truth": f"truth/{suite}.json"}
@@ -85,21 +104,34 @@ def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: P
     repo_id = _required(ctx, spec, field, "repo_id")
     revision = spec.get("revision")
     if not revision:
-        raise ConfigError(ctx.profile_path, f"{field}.revision", "not pinned",
-                          f"set it to the dataset commit sha (huggingface_hub.HfApi().dataset_info('{repo_id}').sha) "
-                          f"and write {manifest_path} from that copy with `graftbench hash-data`")
+        raise ConfigError(
+            ctx.profile_path,
+            f"{field}.revision",
+            "not pinned",
+            f"set it to the dataset commit sha (huggingface_hub.HfApi().dataset_info('{repo_id}').sha) "
+            f"and write {manifest_path} from that copy with `graftbench hash-data`",
+        )
     manifest = hashes.load_manifest(manifest_path)
     if manifest.get("revision") != revision or manifest.get("repo_id") != repo_id:
-        raise ConfigError(ctx.profile_path, f"{field}.revision",
-                          f"{repo_id}@{revision} but {manifest_path} describes "
-                          f"{manifest.get('repo_id')}@{manifest.get('revision')}", "pin the revision the manifest was made from")
+        raise ConfigError(
+            ctx.profile_path,
+            f"{field}.revision",
+            f"{repo_id}@{revision} but {manifest_path} describes "
+            f"{manifest.get('repo_id')}@{manifest.get('revision')}",
+            "pin the revision the manifest was made from",
+        )
     if source:
         src = Path(source).expanduser() / repo_id
         if not src.is_dir():
-            raise ConfigError(ctx.profile_path, "data.source", f"{src} does not exist",
-                              f"place a copy of {repo_id}@{revision} there (e.g. huggingface-cli download)")
+            raise ConfigError(
+                ctx.profile_path,
+                "data.source",
+                f"{src} does not exist",
+                f"place a copy of {repo_id}@{revision} there (e.g. huggingface-cli download)",
+            )
     else:
         from huggingface_hub import snapshot_download
+
         src = Path(snapshot_download(repo_id=repo_id, repo_type="dataset", revision=revision))
     folder = repo_id.replace("/", "__")
     _link_tree(src, ctx.out / folder)
@@ -129,5 +161,6 @@ def _verify_or_keep(ctx: StageContext, folder: Path, manifest_path: Path) -> Non
         kept = ctx.store_root / "rejected" / f"{folder.name}-{time.strftime('%Y%m%dT%H%M%S')}"
         kept.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(str(folder), kept)
-        raise hashes.DataIntegrityError(f"{exc}. The rejected copy is kept at {kept} for inspection "
-                                        f"(not cached)") from None
+        raise hashes.DataIntegrityError(
+            f"{exc}. The rejected copy is kept at {kept} for inspection " f"(not cached)"
+        ) from None

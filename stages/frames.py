@@ -3,6 +3,7 @@
 Depends on fetch only (the cache holds every frame; the split selects rows), so changing the
 split never re-decodes images. Output: <suite>/ cache folders and frames.json.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,14 @@ def run(ctx: StageContext) -> None:
     cameras = ctx.p("data.features.cameras", list)
     index = {}
     for suite, info in sorted(datasets.items()):
-        meta = frame_cache.build(fetched / info["folder"], info["repo_id"], cameras, size,
-                                 ctx.out / suite, progress=lambda it, desc: ctx.progress(it, f"{suite} {desc}"))
+        meta = frame_cache.build(
+            fetched / info["folder"],
+            info["repo_id"],
+            cameras,
+            size,
+            ctx.out / suite,
+            progress=lambda it, desc, suite=suite: ctx.progress(it, f"{suite} {desc}"),
+        )
         index[suite] = {"folder": suite, "frames": meta["frames"], "size": size, "cameras": cameras}
         ctx.log(f"{suite}: cached {meta['frames']} frames x {len(cameras)} cameras at {size}x{size}")
     write_json_atomic(ctx.out / "frames.json", index)

@@ -6,6 +6,7 @@ not depend on the weights, so the encoders are built with random weights (no dow
 Parameter counts are the loaded encoders' (classifier removed), as in the confound table.
 latency.json is the one measured output: its times are this run's, on the device its label names.
 """
+
 from __future__ import annotations
 
 import json
@@ -51,12 +52,19 @@ def run(ctx: StageContext) -> None:
     torch.set_num_threads(threads)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     names = [e for e in ctx.p("encoders", dict) if e != NATIVE.name]  # every candidate the profile configures
-    result = {"device": device_label(device, threads), "size": cfg["size"], "iterations": cfg["iterations"],
-              "warmup": cfg["warmup"], "encoders": {}}
+    result = {
+        "device": device_label(device, threads),
+        "size": cfg["size"],
+        "iterations": cfg["iterations"],
+        "warmup": cfg["warmup"],
+        "encoders": {},
+    }
     for name in ctx.progress(names, "encoders"):
         encoder = build_encoder(name, pretrained=False).to(device)
-        result["encoders"][name] = {"latency_ms": measure(encoder, device, cfg["size"], cfg["iterations"], cfg["warmup"]),
-                                    "params_m": parameter_count(encoder) / 1e6}
+        result["encoders"][name] = {
+            "latency_ms": measure(encoder, device, cfg["size"], cfg["iterations"], cfg["warmup"]),
+            "params_m": parameter_count(encoder) / 1e6,
+        }
         ctx.log(f"{name}: {result['encoders'][name]['latency_ms']:.2f} ms on {result['device']}")
     # not sorted: the encoders stay in the profile's order, which the latency table keeps
     (ctx.out / "latency.json").write_text(json.dumps(result, indent=1))

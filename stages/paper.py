@@ -4,6 +4,7 @@ The LaTeX sources are copied next to the generated tables and figures in a scrat
 the repository's paper/ folder never holds build products. A failed build raises with the end of
 latexmk's log, which names the offending line.
 """
+
 from __future__ import annotations
 
 import os

@@ -6,6 +6,7 @@ Outputs:
   norm_stats/<suite>.json     action/state normalisation statistics of the training episodes only
                               (no leakage)
 """
+
 from __future__ import annotations
 
 import json
@@ -44,14 +45,27 @@ def run(ctx: StageContext) -> None:
             counts[part] = int(len(starts))
         cols = lerobot_io.read_columns(root, (*NORMALISED, keys.EPISODE_INDEX, keys.INDEX))
         train_mask = np.isin(cols[keys.EPISODE_INDEX], parts["train"])
-        norm_stats = {key: sp.norm_stats(cols[key][train_mask], cols[keys.EPISODE_INDEX][train_mask])
-                      for key in NORMALISED}
-        norm_stats["rule"] = ("computed from training-split frames only; q01/q99 are true quantiles "
-                              "(numpy linear); *_lerobot_rule are count-weighted per-episode averages")
+        norm_stats = {
+            key: sp.norm_stats(cols[key][train_mask], cols[keys.EPISODE_INDEX][train_mask]) for key in NORMALISED
+        }
+        norm_stats["rule"] = (
+            "computed from training-split frames only; q01/q99 are true quantiles "
+            "(numpy linear); *_lerobot_rule are count-weighted per-episode averages"
+        )
         write_json_atomic(ctx.out / sp.NORM_STATS_DIR / f"{suite}.json", norm_stats)
-        summary[suite] = {"train_episodes": parts["train"], "val_episodes": parts["val"],
-                          "episodes_digest": sp.split_digest(parts), "window_rule": rule, "chunk": chunk,
-                          "fps": info["fps"], "windows": counts, "val_fraction": val_fraction, "seed": seed}
-        ctx.log(f"{suite}: {len(parts['train'])}/{len(parts['val'])} episodes, "
-                f"{counts['train']}/{counts['val']} windows (train/val, rule {rule})")
+        summary[suite] = {
+            "train_episodes": parts["train"],
+            "val_episodes": parts["val"],
+            "episodes_digest": sp.split_digest(parts),
+            "window_rule": rule,
+            "chunk": chunk,
+            "fps": info["fps"],
+            "windows": counts,
+            "val_fraction": val_fraction,
+            "seed": seed,
+        }
+        ctx.log(
+            f"{suite}: {len(parts['train'])}/{len(parts['val'])} episodes, "
+            f"{counts['train']}/{counts['val']} windows (train/val, rule {rule})"
+        )
     write_json_atomic(ctx.out / "split.json", summary)

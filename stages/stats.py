@@ -8,6 +8,7 @@ reference encoder and seed -- comes from freeze.yaml's `study` block. Writes sta
 numbers), generated/*.tex (tables, for the report) and generated/fig_*.{png,pdf} (figures, each
 naming the results it came from).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -23,9 +24,11 @@ from graftbench.recipe import mcap_log
 from graftbench.stats import bootstrap, figures, latex, released, tables
 from graftbench.stats.compare import compare, data_checks, random_weights, released_values
 
-RANDOM_WEIGHTS_NOTE = ("Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
-                       "trained briefly on the synthetic suites) and the suites are synthetic. Every number here "
-                       "exercises the pipeline; the rankings carry no meaning about the encoders.")
+RANDOM_WEIGHTS_NOTE = (
+    "Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
+    "trained briefly on the synthetic suites) and the suites are synthetic. Every number here "
+    "exercises the pipeline; the rankings carry no meaning about the encoders."
+)
 RANDOM_WEIGHTS_CAVEAT = "random weights / synthetic suites"
 
 
@@ -60,14 +63,24 @@ def _loss_curves(pairs) -> dict:
     return dict(curves)
 
 
-def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, study: dict, profile: str, source: str,
-            random: bool = True) -> dict:
+def compute(
+    rows: list[dict],
+    gaps: dict,
+    latency: dict,
+    boot_cfg: dict,
+    study: dict,
+    profile: str,
+    source: str,
+    random: bool = True,
+) -> dict:
     """`study`: freeze.yaml's study block (headline_pair, controls); `source`: the results' name."""
     pair = tuple(study["headline_pair"])
     seed = int(study["controls"]["seed"])
     summary = tables.cell_summary(rows)
-    meta = {e: {"params_m": v["params_m"], "latency_ms": v["latency_ms"],
-                "imagenet_top1": ENCODERS[e].imagenet_top1} for e, v in latency["encoders"].items()}
+    meta = {
+        e: {"params_m": v["params_m"], "latency_ms": v["latency_ms"], "imagenet_top1": ENCODERS[e].imagenet_top1}
+        for e, v in latency["encoders"].items()
+    }
     suites = sorted({r["suite"] for r in rows})
     ranks = {s: tables.rank_correlation(summary, s) for s in suites}
     checked = released.verify()
@@ -75,8 +88,9 @@ def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, study: 
         "profile": profile,
         "study": {"headline_pair": list(pair), "controls": dict(study["controls"])},
         "note": RANDOM_WEIGHTS_NOTE.format(profile=profile) if random else "",
-        "cells": [{"backbone": b, "suite": s, "encoder": e, "protocol": p, **c}
-                  for (b, s, e, p), c in sorted(summary.items())],
+        "cells": [
+            {"backbone": b, "suite": s, "encoder": e, "protocol": p, **c} for (b, s, e, p), c in sorted(summary.items())
+        ],
         "directional": {f"{b}/{s}": v for (b, s), v in tables.directional(rows, *pair).items()},
         "rank_correlation": ranks,
         "top1_transfer": {s: tables.top1_transfer(rows, summary, s) for s in suites},
@@ -86,12 +100,16 @@ def compute(rows: list[dict], gaps: dict, latency: dict, boot_cfg: dict, study: 
         "native_anchor": tables.native_anchor(summary),
         "sanity": gaps,
         "p2": tables.protocol_pairs(rows, "P2", "P1", seed),
-        "pooling": {head: tables.protocol_pairs(rows, head, "avgpool_ablation", seed) for head in ("attnpool", "perceiver")},
+        "pooling": {
+            head: tables.protocol_pairs(rows, head, "avgpool_ablation", seed) for head in ("attnpool", "perceiver")
+        },
         "bootstrap": bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"], [pair]),
         "seed_sufficiency": tables.seed_sufficiency(summary),
-        "released_claims": {"pass": sum(r.status == "pass" for r in checked),
-                            "fail": sum(r.status != "pass" for r in checked),
-                            "failed": [r.id for r in checked if r.status != "pass"]},
+        "released_claims": {
+            "pass": sum(r.status == "pass" for r in checked),
+            "fail": sum(r.status != "pass" for r in checked),
+            "failed": [r.id for r in checked if r.status != "pass"],
+        },
         "released_comparison": _comparison(rows, profile, source, RANDOM_WEIGHTS_CAVEAT if random else ""),
     }
 
@@ -100,8 +118,13 @@ def _comparison(rows: list[dict], profile: str, source: str, caveat: str) -> dic
     cmp = compare(rows, released_values(), profile, source=source, caveat=caveat)
     cells = [r for r in cmp if r["id"].startswith("result:")]
     top = [r for r in cmp if r["id"].startswith("top1:")]
-    return {"compared": sum(r["recomputed"] != "not run" for r in cells), "within": sum(r["status"] == "pass" for r in cells),
-            "top1_compared": len(top), "top1_reproduced": sum(r["status"] == "pass" for r in top), "rows": cmp}
+    return {
+        "compared": sum(r["recomputed"] != "not run" for r in cells),
+        "within": sum(r["status"] == "pass" for r in cells),
+        "top1_compared": len(top),
+        "top1_reproduced": sum(r["status"] == "pass" for r in top),
+        "rows": cmp,
+    }
 
 
 def write_tables(stats: dict, out) -> list[str]:
@@ -117,28 +140,53 @@ def write_tables(stats: dict, out) -> list[str]:
         "tab_confound.tex": latex.confound_table(stats["confounds"], stats["latency"]["device"]),
         "tab_native.tex": latex.native_table(stats["native_anchor"]),
         "tab_sanity.tex": latex.sanity_table(stats["sanity"], controls["encoder"], seed),
-        "tab_p2.tex": latex.pairs_table(stats["p2"], "P2", "P1", "Rank-8 LoRA inside the encoder (P2) against the "
-                                        f"frozen encoder (P1), seed {seed}.", "tab:gen_p2"),
-        "tab_pool_attn.tex": latex.pairs_table(stats["pooling"]["attnpool"], "attnpool", "avgpool_ablation",
-                                               f"Attention pooling against average pooling, seed {seed}.",
-                                               "tab:gen_attnpool"),
-        "tab_pool_perceiver.tex": latex.pairs_table(stats["pooling"]["perceiver"], "perceiver", "avgpool_ablation",
-                                                    f"Perceiver resampler against average pooling, seed {seed}.",
-                                                    "tab:gen_perceiver"),
+        "tab_p2.tex": latex.pairs_table(
+            stats["p2"],
+            "P2",
+            "P1",
+            "Rank-8 LoRA inside the encoder (P2) against the " f"frozen encoder (P1), seed {seed}.",
+            "tab:gen_p2",
+        ),
+        "tab_pool_attn.tex": latex.pairs_table(
+            stats["pooling"]["attnpool"],
+            "attnpool",
+            "avgpool_ablation",
+            f"Attention pooling against average pooling, seed {seed}.",
+            "tab:gen_attnpool",
+        ),
+        "tab_pool_perceiver.tex": latex.pairs_table(
+            stats["pooling"]["perceiver"],
+            "perceiver",
+            "avgpool_ablation",
+            f"Perceiver resampler against average pooling, seed {seed}.",
+            "tab:gen_perceiver",
+        ),
         "tab_bootstrap.tex": latex.bootstrap_table(stats["bootstrap"]),
         "tab_seeds.tex": latex.seeds_table(stats["seed_sufficiency"]),
         "tab_verification.tex": latex.verification_table(
-            stats["released_claims"], stats["released_comparison"],
-            {"rows": stats["source"]["rows"], "exploratory": stats["exploratory"], "data_ok": stats.get("data_ok", True)}),
+            stats["released_claims"],
+            stats["released_comparison"],
+            {
+                "rows": stats["source"]["rows"],
+                "exploratory": stats["exploratory"],
+                "data_ok": stats.get("data_ok", True),
+            },
+        ),
     }
     for name, text in parts.items():
         (out / name).write_text(text)
     note = stats["note"].replace("_", r"\_")
     (out / "profile_note.tex").write_text(
-        (r"\noindent\fbox{\parbox{\linewidth}{\textbf{Read this first.} " + note + "}}\n") if note else "")
-    macros = {"ReportProfile": stats["profile"], "ResultRows": str(stats["source"]["rows"]),
-              "ResultsDigest": stats["source"]["sha256"][:12], "ClaimsPass": str(stats["released_claims"]["pass"]),
-              "ClaimsFail": str(stats["released_claims"]["fail"]), "LatencyDevice": latex._esc(stats["latency"]["device"])}
+        (r"\noindent\fbox{\parbox{\linewidth}{\textbf{Read this first.} " + note + "}}\n") if note else ""
+    )
+    macros = {
+        "ReportProfile": stats["profile"],
+        "ResultRows": str(stats["source"]["rows"]),
+        "ResultsDigest": stats["source"]["sha256"][:12],
+        "ClaimsPass": str(stats["released_claims"]["pass"]),
+        "ClaimsFail": str(stats["released_claims"]["fail"]),
+        "LatencyDevice": latex._esc(stats["latency"]["device"]),
+    }
     (out / "numbers.tex").write_text("".join(f"\\newcommand{{\\{k}}}{{{v}}}\n" for k, v in macros.items()))
     return sorted(parts) + ["numbers.tex", "profile_note.tex"]
 
@@ -151,14 +199,26 @@ def run(ctx: StageContext) -> None:
     gaps = json.loads((ctx.input("controls") / "controls.json").read_text())["gaps"]
     latency = json.loads((ctx.input("latency") / "latency.json").read_text())
     ref = ctx.result_ref("runs.jsonl")
-    stats = compute(rows, gaps, latency, ctx.p("stats.bootstrap", dict), ctx.freeze["study"], ctx.profile, ref,
-                    random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)))
+    stats = compute(
+        rows,
+        gaps,
+        latency,
+        ctx.p("stats.bootstrap", dict),
+        ctx.freeze["study"],
+        ctx.profile,
+        ref,
+        random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)),
+    )
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root)
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])
     stats["exploratory"] = ctx.exploratory
-    stats["source"] = {"results": ref, "rows": len(rows), "sha256": digest,
-                       "sha256_of": "the cells' result rows (each evaluate cell's run.json, concatenated in order)"}
+    stats["source"] = {
+        "results": ref,
+        "rows": len(rows),
+        "sha256": digest,
+        "sha256_of": "the cells' result rows (each evaluate cell's run.json, concatenated in order)",
+    }
     gen = ctx.out / "generated"
     gen.mkdir()
     source = f"{ref} ({len(rows)} rows, rows sha256 {digest[:12]})"
@@ -169,4 +229,6 @@ def run(ctx: StageContext) -> None:
     made += figures.loss_curves(_loss_curves(pairs), gen, source)
     stats["generated"] = made
     write_json_atomic(ctx.out / "stats.json", stats)
-    ctx.log(f"{len(rows)} rows -> {len(made)} tables/figures" + (f"  [{stats['note'][:60]}...]" if stats["note"] else ""))
+    ctx.log(
+        f"{len(rows)} rows -> {len(made)} tables/figures" + (f"  [{stats['note'][:60]}...]" if stats["note"] else "")
+    )

@@ -5,6 +5,7 @@ Output: trainable.safetensors, graft.json and train.json (the loss curve, steps,
 parameters, how the encoder ran: all determined by the inputs). Wall time, peak memory, the step a
 run resumed from and the device go to the node's manifest (`ctx.note`).
 """
+
 from __future__ import annotations
 
 import torch
@@ -35,6 +36,7 @@ def cell_setup(ctx: StageContext):
     base = ctx.input("backbone")
     if (base / "base.safetensors").is_file():  # a tiny base trained by the backbone stage
         from safetensors.torch import load_file
+
         load_base_weights(built.policy, load_file(base / "base.safetensors"))
     ok, why = grid_cache.cacheable(cell["protocol"])
     grids = None
@@ -49,12 +51,26 @@ def run(ctx: StageContext) -> None:
     data, built, grids, dev, prec, how = cell_setup(ctx)
     trainable = sum(p.numel() for p in built.policy.parameters() if p.requires_grad)
     ctx.log(f"{trainable:,} trainable parameters; {how}; {prec} on {dev}")
-    recipe = Recipe.for_cell(ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict),
-                             int(ctx.cell["seed"]), prec)
+    recipe = Recipe.for_cell(
+        ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict), int(ctx.cell["seed"]), prec
+    )
     checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
-    fitted = fit(built.policy, built.preprocessor, data.windows("train"), recipe, dev, checkpoints,
-                 vision=built.vision, grids=grids, progress=ctx.progress, log=ctx.log)
+    fitted = fit(
+        built.policy,
+        built.preprocessor,
+        data.windows("train"),
+        recipe,
+        dev,
+        checkpoints,
+        vision=built.vision,
+        grids=grids,
+        progress=ctx.progress,
+        log=ctx.log,
+    )
     ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
-    save_result(built, ctx.out, {"losses": fitted.losses, "steps": recipe.steps, "trainable_params": trainable,
-                                 "encoder_path": how})
+    save_result(
+        built,
+        ctx.out,
+        {"losses": fitted.losses, "steps": recipe.steps, "trainable_params": trainable, "encoder_path": how},
+    )
     ctx.log(f"loss {fitted.losses[0]:.4f} -> {fitted.losses[-1]:.4f} in {fitted.wall_s:.1f}s")

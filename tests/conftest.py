@@ -1,4 +1,5 @@
 """Shared fixtures: the smoke profile's data stages, run once per test session into a temp store."""
+
 from __future__ import annotations
 
 import os
@@ -23,6 +24,7 @@ def _one_thread():
     """On 2 shared cores more torch threads ran 2-40x slower; tests use one."""
     try:
         import torch
+
         torch.set_num_threads(1)
     except ImportError:
         pass
@@ -32,6 +34,7 @@ def _one_thread():
 def smoke(tmp_path_factory):
     """Workspace of the smoke profile with fetch, split and frames done (about a minute, once)."""
     from graftbench.engine.runner import Workspace
+
     store = tmp_path_factory.mktemp("smoke-store")
     ws = Workspace(ROOT, "smoke", store_root=store)
     report = ws.run(["split", "frames"])
@@ -63,8 +66,12 @@ def slurm(tmp_path_factory):
     """A real single-node SLURM (scripts/slurm-up.sh) for the executor tests; stopped afterwards."""
     import shutil
     import subprocess
-    missing = [b for b in ("slurmctld", "slurmd", "slurmdbd", "munged", "mariadbd")
-               if shutil.which(b) is None and not Path(f"/usr/sbin/{b}").exists()]
+
+    missing = [
+        b
+        for b in ("slurmctld", "slurmd", "slurmdbd", "munged", "mariadbd")
+        if shutil.which(b) is None and not Path(f"/usr/sbin/{b}").exists()
+    ]
     if missing or os.geteuid() != 0:
         reason = f"no SLURM here (missing {missing}, root={os.geteuid() == 0}); scripts/setup.sh installs it as root"
         if os.environ.get("CI"):

@@ -1,5 +1,6 @@
 """Bad input to every command is one line on stderr ("graftbench: ...") and the exit code of its
 class (docs/errors.md), never a traceback. Status / dry-run level only: nothing trains."""
+
 from __future__ import annotations
 
 import errno
@@ -36,8 +37,9 @@ def repo(tmp_path_factory) -> Path:
 
 def graftbench(repo: Path, *argv: str, where: bool = True) -> subprocess.CompletedProcess:
     places = ["--root", str(repo), "--store", str(repo / "store"), "--results", str(repo / "results")] if where else []
-    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", *argv, *places], capture_output=True, text=True,
-                          timeout=120, cwd=repo)
+    proc = subprocess.run(
+        [sys.executable, "-m", "graftbench.cli", *argv, *places], capture_output=True, text=True, timeout=120, cwd=repo
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     return proc
 
@@ -126,8 +128,12 @@ def test_hash_data_with_bad_extra_json(repo):
 def test_unusable_store_is_exit_4(repo):
     blocker = repo / "a_file"
     blocker.write_text("not a folder")
-    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", "status", "--root", str(repo),
-                           "--store", str(blocker / "store")], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "graftbench.cli", "status", "--root", str(repo), "--store", str(blocker / "store")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     assert "a_file" in one_line(proc, 4)
 
@@ -138,18 +144,25 @@ def test_usage_errors_stay_argparse(repo):
 
 
 # ---- main() on failures no input can provoke cheaply ---------------------------------------
-@pytest.mark.parametrize("exc, code, words", [
-    (OSError(errno.ENOSPC, "No space left on device", "/store/objects/ab/out/x.bin"), 4,
-     ["/store/objects/ab/out/x.bin", "No space left on device", "free space or point --store elsewhere"]),
-    (PermissionError(errno.EACCES, "Permission denied", "/store/refs"), 4, ["/store/refs", "Permission denied"]),
-    (KeyboardInterrupt(), 130, ["interrupted"]),
-    (FreezeViolation("cell seed=7 is not pre-registered"), 3, ["seed=7"]),
-    (StoreError("/store", "written by manifest format 1", "use a new store"), 4, ["manifest format 1"]),
-    (GraftbenchError("first line\n  second line"), 1, ["first line; second line"]),
-])
+@pytest.mark.parametrize(
+    "exc, code, words",
+    [
+        (
+            OSError(errno.ENOSPC, "No space left on device", "/store/objects/ab/out/x.bin"),
+            4,
+            ["/store/objects/ab/out/x.bin", "No space left on device", "free space or point --store elsewhere"],
+        ),
+        (PermissionError(errno.EACCES, "Permission denied", "/store/refs"), 4, ["/store/refs", "Permission denied"]),
+        (KeyboardInterrupt(), 130, ["interrupted"]),
+        (FreezeViolation("cell seed=7 is not pre-registered"), 3, ["seed=7"]),
+        (StoreError("/store", "written by manifest format 1", "use a new store"), 4, ["manifest format 1"]),
+        (GraftbenchError("first line\n  second line"), 1, ["first line; second line"]),
+    ],
+)
 def test_main_prints_one_line_and_the_exit_code(monkeypatch, capsys, exc, code, words):
     def boom(args):
         raise exc
+
     monkeypatch.setattr(cli, "cmd_dag", boom)
     assert cli.main(["dag"]) == code
     err = capsys.readouterr().err
@@ -158,9 +171,17 @@ def test_main_prints_one_line_and_the_exit_code(monkeypatch, capsys, exc, code, 
         assert w in err
 
 
-@pytest.mark.parametrize("text, value", [("train.steps=500", 500), ("train.optimizer.lr=1e-4", 1e-4),
-                                         ("data.source=", None), ("x.betas=[0.9, 0.99]", [0.9, 0.99]),
-                                         ("x.flag=true", True), ("x.name=a=b", "a=b")])
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("train.steps=500", 500),
+        ("train.optimizer.lr=1e-4", 1e-4),
+        ("data.source=", None),
+        ("x.betas=[0.9, 0.99]", [0.9, 0.99]),
+        ("x.flag=true", True),
+        ("x.name=a=b", "a=b"),
+    ],
+)
 def test_set_values_are_yaml(text, value):
     assert cli.parse_sets([text]) == [(text.split("=", 1)[0], value)]
 
@@ -168,8 +189,12 @@ def test_set_values_are_yaml(text, value):
 # ---- inspect_run's own errors --------------------------------------------------------------
 def _mcap(path: Path, episodes=(3, 5)) -> Path:
     from graftbench.recipe import mcap_log
-    preds = [{"window": i, "episode_index": e, "frame_index": i, "pred": [[0.1, 0.2]], "gt": [[0.0, 0.0]],
-              "is_pad": [False]} for e in episodes for i in range(4)]
+
+    preds = [
+        {"window": i, "episode_index": e, "frame_index": i, "pred": [[0.1, 0.2]], "gt": [[0.0, 0.0]], "is_pad": [False]}
+        for e in episodes
+        for i in range(4)
+    ]
     mcap_log.write(path, [1.0, 0.5], preds, fps=10)
     return path
 
@@ -177,6 +202,7 @@ def _mcap(path: Path, episodes=(3, 5)) -> Path:
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "missing"])
 def test_a_damaged_mcap_is_one_store_error(tmp_path, damage):
     from graftbench.inspect_run import read_log
+
     path = _mcap(tmp_path / "run.mcap")
     data = path.read_bytes()
     if damage == "truncated":
@@ -205,14 +231,18 @@ def _fake_ws(tmp_path: Path, evaluated: bool = True):
     store = SimpleNamespace(
         read_ref=lambda profile, stage, cell_id: {"key": key} if evaluated and stage == "evaluate" else None,
         manifest=lambda k: SimpleNamespace(key=k) if k == key else None,
-        verify=lambda k: (True, ""), out_dir=lambda k: tmp_path / "objects" / k / "out",
-        object_dir=lambda k: tmp_path / "objects" / k)
-    return SimpleNamespace(nodes={"evaluate": [node]}, store=store, profile=SimpleNamespace(name="smoke"),
-                           results_dir=tmp_path / "results")
+        verify=lambda k: (True, ""),
+        out_dir=lambda k: tmp_path / "objects" / k / "out",
+        object_dir=lambda k: tmp_path / "objects" / k,
+    )
+    return SimpleNamespace(
+        nodes={"evaluate": [node]}, store=store, profile=SimpleNamespace(name="smoke"), results_dir=tmp_path / "results"
+    )
 
 
 def test_inspect_finds_a_cell_given_in_any_axis_order(tmp_path):
     from graftbench.inspect_run import find_run
+
     ws = _fake_ws(tmp_path)
     reordered = ",".join(reversed(CELL.split(",")))
     assert find_run(ws, reordered)[0].cell_id == CELL
@@ -223,6 +253,7 @@ def test_inspect_finds_a_cell_given_in_any_axis_order(tmp_path):
 
 def test_inspect_an_episode_out_of_range(tmp_path):
     from graftbench.inspect_run import write_rrd
+
     with pytest.raises(ConfigError) as info:
         write_rrd(_fake_ws(tmp_path), CELL, 99, None)
     assert info.value.file == "--episode" and "3, 5" in info.value.fix
@@ -230,6 +261,7 @@ def test_inspect_an_episode_out_of_range(tmp_path):
 
 def test_inspect_a_corrupt_artifact(tmp_path):
     from graftbench.inspect_run import write_rrd
+
     ws = _fake_ws(tmp_path)
     ws.store.verify = lambda k: (False, "changed ['run.mcap']")
     with pytest.raises(StoreError, match="fails verification: changed"):

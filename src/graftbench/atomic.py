@@ -3,6 +3,7 @@
 Every writer of a file that another process (or a re-run after a kill) may read goes through
 here: the bytes go to a temporary file beside the target, are fsynced, and are renamed over it.
 """
+
 from __future__ import annotations
 
 import json

@@ -1,4 +1,5 @@
 """The `graftbench` command line. Kept free of heavy imports so that a no-op run is instant."""
+
 from __future__ import annotations
 
 import argparse
@@ -20,18 +21,27 @@ def parse_sets(items: list[str] | None) -> list[tuple[str, object]]:
     """`--set train.steps=500 --set data.source=/data` -> [("train.steps", 500), ("data.source", "/data")].
     Values are YAML (`true`, `null`, `[0.9, 0.99]`); an empty value is null."""
     import yaml
+
     out = []
     for text in items or ():
         key, eq, raw = text.partition("=")
         key = key.strip()
         if not eq or not key:
-            raise ConfigError("--set", "", f"'{text}' is not KEY=VALUE",
-                              "give a dotted profile key and a value, e.g. --set train.steps=500")
+            raise ConfigError(
+                "--set",
+                "",
+                f"'{text}' is not KEY=VALUE",
+                "give a dotted profile key and a value, e.g. --set train.steps=500",
+            )
         try:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
-            raise ConfigError("--set", key, f"value {raw!r} is not valid YAML ({getattr(exc, 'problem', exc)})",
-                              "quote it, e.g. --set 'data.source=\"/my dir\"'") from None
+            raise ConfigError(
+                "--set",
+                key,
+                f"value {raw!r} is not valid YAML ({getattr(exc, 'problem', exc)})",
+                "quote it, e.g. --set 'data.source=\"/my dir\"'",
+            ) from None
         if isinstance(value, str) and _FLOAT.fullmatch(value):
             value = float(value)
         out.append((key, value))
@@ -40,15 +50,21 @@ def parse_sets(items: list[str] | None) -> list[tuple[str, object]]:
 
 def _root(args) -> Path:
     from .engine.runner import find_root
+
     return Path(args.root).resolve() if args.root else find_root()
 
 
 def _workspace(args):
     from .engine.runner import Workspace
-    return Workspace(_root(args), args.profile or "smoke", Path(args.store) if args.store else None,
-                     exploratory=getattr(args, "exploratory", False),
-                     results_root=Path(args.results) if args.results else None,
-                     overrides=getattr(args, "overrides", None) or None)
+
+    return Workspace(
+        _root(args),
+        args.profile or "smoke",
+        Path(args.store) if args.store else None,
+        exploratory=getattr(args, "exploratory", False),
+        results_root=Path(args.results) if args.results else None,
+        overrides=getattr(args, "overrides", None) or None,
+    )
 
 
 def _check_stages(ws, names: list[str]) -> None:
@@ -56,11 +72,17 @@ def _check_stages(ws, names: list[str]) -> None:
     for name in names:
         if name not in ws.pipeline.stages:
             close = difflib.get_close_matches(name, known, n=1)
-            raise ConfigError("STAGE", "", f"unknown stage '{name}'" + (f"; did you mean '{close[0]}'?" if close else ""),
-                              f"the stages of {ws.pipeline.path.name} are {', '.join(known)}")
+            raise ConfigError(
+                "STAGE",
+                "",
+                f"unknown stage '{name}'" + (f"; did you mean '{close[0]}'?" if close else ""),
+                f"the stages of {ws.pipeline.path.name} are {', '.join(known)}",
+            )
 
 
 def cmd_run(args) -> int:
+    from .engine.progress import Discard
+
     t0 = time.perf_counter()
     if args.quiet or args.json:
         os.environ["GRAFTBENCH_QUIET"] = "1"  # local workers and SLURM jobs inherit it
@@ -70,14 +92,25 @@ def cmd_run(args) -> int:
     if ws.deviations:
         devs = ", ".join(f"{d['constant']}={d['profile']} (frozen {d['frozen']})" for d in ws.deviations)
         say(f"profile {ws.profile.name}: declared deviations from freeze.yaml: {devs}")
-    report = ws.run(args.stages or None, force=args.force, only=args.only, dry_run=args.dry_run,
-                    executor=args.executor, workers=args.workers,
-                    out=open(os.devnull, "w") if ws.quiet else None,
-                    heads=Path(args.heads) if args.heads else None)
+    report = ws.run(
+        args.stages or None,
+        force=args.force,
+        only=args.only,
+        dry_run=args.dry_run,
+        executor=args.executor,
+        workers=args.workers,
+        out=Discard() if ws.quiet else None,
+        heads=Path(args.heads) if args.heads else None,
+    )
     wall = time.perf_counter() - t0
     if args.json:
-        print(json.dumps({"profile": ws.profile.name, "wall_s": round(wall, 3), **report.as_dict(),
-                          "results": _produced(ws)}, indent=1, sort_keys=True))
+        print(
+            json.dumps(
+                {"profile": ws.profile.name, "wall_s": round(wall, 3), **report.as_dict(), "results": _produced(ws)},
+                indent=1,
+                sort_keys=True,
+            )
+        )
         return 1 if report.failed else 0
     print(f"{ws.profile.name}: {report.summary()} in {wall:.2f}s", file=sys.stderr)
     for label, err in report.failed.items():
@@ -121,8 +154,22 @@ def cmd_status(args) -> int:
     _check_stages(ws, args.stages)
     rows = ws.plan(args.stages or None)
     if args.json:
-        print(json.dumps([{"node": r.node.label, "stage": r.node.stage.name, "cell": r.node.cell, "state": r.state,
-                           "reason": r.reason, "key": r.key} for r in rows], indent=1))
+        print(
+            json.dumps(
+                [
+                    {
+                        "node": r.node.label,
+                        "stage": r.node.stage.name,
+                        "cell": r.node.cell,
+                        "state": r.state,
+                        "reason": r.reason,
+                        "key": r.key,
+                    }
+                    for r in rows
+                ],
+                indent=1,
+            )
+        )
         return 0
     width = max((len(r.node.label) for r in rows), default=10)
     for r in rows:
@@ -158,18 +205,31 @@ def cmd_verify(args) -> int:
     if want_results:
         log = ws.results_dir / "runs.jsonl"
         if not log.is_file():
-            raise GraftbenchError(f"{log}: no results log for profile {ws.profile.name}; "
-                                  f"run `graftbench run --profile {ws.profile.name}` first")
+            raise GraftbenchError(
+                f"{log}: no results log for profile {ws.profile.name}; "
+                f"run `graftbench run --profile {ws.profile.name}` first"
+            )
     if args.only in (None, "claims") or want_results:
         _load_released(released)
     rows = []
     if args.only in (None, "claims"):
         from .stats.released import verify
+
         rows += [r.as_dict() for r in verify(released)]
     if args.only in (None, "artifacts"):
         from .engine.verify import verify_store
-        rows += [{"id": r["id"], "where": r["where"], "released": "-", "recomputed": r["detail"], "tolerance": "-",
-                  "status": r["status"]} for r in verify_store(ws)]
+
+        rows += [
+            {
+                "id": r["id"],
+                "where": r["where"],
+                "released": "-",
+                "recomputed": r["detail"],
+                "tolerance": "-",
+                "status": r["status"],
+            }
+            for r in verify_store(ws)
+        ]
     if want_results:
         rows += _results_rows(ws, released)
     failed = [r for r in rows if r["status"] != "pass"]
@@ -179,8 +239,10 @@ def cmd_verify(args) -> int:
         w = max((len(r["id"]) for r in rows), default=10)
         print(f"{'status':<6} {'id':<{w}}  {'released':>10}  {'recomputed':>12}  {'tolerance':>10}  where")
         for r in rows:
-            print(f"{r['status']:<6} {r['id']:<{w}}  {r['released']:>10}  {r['recomputed']:>12}  {r['tolerance']:>10}  "
-                  f"{r['where']}" + (f"\n{'':<6} {'':<{w}}  note: {r['note']}" if r.get("note") else ""))
+            print(
+                f"{r['status']:<6} {r['id']:<{w}}  {r['released']:>10}  {r['recomputed']:>12}  {r['tolerance']:>10}  "
+                f"{r['where']}" + (f"\n{'':<6} {'':<{w}}  note: {r['note']}" if r.get("note") else "")
+            )
         print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
     return 1 if failed else 0
 
@@ -188,30 +250,46 @@ def cmd_verify(args) -> int:
 def _load_released(path: Path) -> dict:
     """paper/released.yaml, or one line saying why it cannot be read."""
     import yaml
+
     from .stats import released as rel
+
     if not path.is_file():
-        raise ConfigError(path, "", "file not found",
-                          "verify reads the released numbers of the repository in use (--root)")
+        raise ConfigError(
+            path, "", "file not found", "verify reads the released numbers of the repository in use (--root)"
+        )
     try:
         return rel.load(path)
     except yaml.YAMLError as exc:
         raise ConfigError(path, "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
     except (KeyError, TypeError, AttributeError, ValueError) as exc:
-        raise ConfigError(path, "", f"not a released-numbers file ({type(exc).__name__}: {exc})",
-                          "it needs `values:` (groups of id: printed value) and `claims:`") from None
+        raise ConfigError(
+            path,
+            "",
+            f"not a released-numbers file ({type(exc).__name__}: {exc})",
+            "it needs `values:` (groups of id: printed value) and `claims:`",
+        ) from None
 
 
 def _results_rows(ws, released: Path | None = None) -> list[dict]:
     """results/<profile>/runs.jsonl against the released cells and top-1s; stamps; data digests.
     The released numbers are those of the workspace's repository (paper/released.yaml)."""
     from .stats import compare as cmp
+
     rows = cmp.load_rows(ws.results_dir / "runs.jsonl")
     values = _load_released(released or ws.root / "paper" / "released.yaml")["values"]
     out = cmp.compare(rows, values, ws.profile.name) + cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name)
     ref = ws.store.read_ref(ws.profile.name, "fetch", "_")
     if ref is None:
-        out.append({"id": "data:fetch", "where": "fetch", "released": "-", "recomputed": "no fetch artifact",
-                    "tolerance": "-", "status": "fail"})
+        out.append(
+            {
+                "id": "data:fetch",
+                "where": "fetch",
+                "released": "-",
+                "recomputed": "no fetch artifact",
+                "tolerance": "-",
+                "status": "fail",
+            }
+        )
     else:
         out += cmp.data_checks(ws.store.out_dir(ref["key"]) / "datasets.json", ws.root)
     return out
@@ -219,6 +297,7 @@ def _results_rows(ws, released: Path | None = None) -> list[dict]:
 
 def cmd_inspect(args) -> int:
     from .inspect_run import write_rrd
+
     ws = _workspace(args)
     print(write_rrd(ws, args.run, args.episode, Path(args.out) if args.out else None))
     return 0
@@ -226,18 +305,31 @@ def cmd_inspect(args) -> int:
 
 def cmd_hash_data(args) -> int:
     from .data.hashes import write_manifest
+
     folder = Path(args.dir)
     if not folder.is_dir():
-        raise ConfigError(folder, "", "no such folder" if not folder.exists() else "not a folder",
-                          "give the dataset folder to hash (a LeRobotDataset copy, or a generated suite)")
+        raise ConfigError(
+            folder,
+            "",
+            "no such folder" if not folder.exists() else "not a folder",
+            "give the dataset folder to hash (a LeRobotDataset copy, or a generated suite)",
+        )
     try:
         extra = json.loads(args.extra) if args.extra else {}
     except json.JSONDecodeError as exc:
-        raise ConfigError("--extra", "", f"not valid JSON: {exc.msg} at character {exc.pos}",
-                          """give a JSON object, e.g. --extra '{"generator": "synthetic_spatial"}'""") from None
+        raise ConfigError(
+            "--extra",
+            "",
+            f"not valid JSON: {exc.msg} at character {exc.pos}",
+            """give a JSON object, e.g. --extra '{"generator": "synthetic_spatial"}'""",
+        ) from None
     if not isinstance(extra, dict):
-        raise ConfigError("--extra", "", f"must be a JSON object, got {type(extra).__name__}",
-                          """e.g. --extra '{"generator": "synthetic_spatial"}'""")
+        raise ConfigError(
+            "--extra",
+            "",
+            f"must be a JSON object, got {type(extra).__name__}",
+            """e.g. --extra '{"generator": "synthetic_spatial"}'""",
+        )
     if args.repo_id:
         extra.update(repo_id=args.repo_id, revision=args.revision)
     path = write_manifest(folder, Path(args.out) if args.out else None, name=args.name, extra=extra)
@@ -248,17 +340,22 @@ def cmd_hash_data(args) -> int:
 def cmd_export(args) -> int:
     """A release bundle of the profile's trained heads (hub model-repository layout)."""
     from .engine.bundle import export
+
     ws = _workspace(args)
     index = export(ws, Path(args.out))
     size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file())
-    print(f"{args.out}: {len(index['nodes'])} nodes of {', '.join(index['stages'])}, {size / 2**20:.1f} MiB; "
-          f"reviewers run: graftbench run --profile {ws.profile.name} --heads {args.out}", file=sys.stderr)
+    print(
+        f"{args.out}: {len(index['nodes'])} nodes of {', '.join(index['stages'])}, {size / 2**20:.1f} MiB; "
+        f"reviewers run: graftbench run --profile {ws.profile.name} --heads {args.out}",
+        file=sys.stderr,
+    )
     return 0
 
 
 def cmd_trace(args) -> int:
     """Where the time went in the profile's last run, from manifests only."""
     from .engine import trace as tr
+
     ws = _workspace(args)
     result = tr.trace(ws)
     if args.json:
@@ -273,6 +370,7 @@ def cmd_trace(args) -> int:
 def cmd_diff(args) -> int:
     """Two stores (directories with objects/), two results logs (.jsonl files) or two profiles."""
     from .engine import diff as df
+
     a, b = Path(args.a), Path(args.b)
     if a.suffix == ".jsonl" or b.suffix == ".jsonl":
         ws = _workspace(args)
@@ -288,7 +386,9 @@ def cmd_diff(args) -> int:
         rows = df.diff_plans(ws_a, ws_b)
         kind = "profiles"
     if args.json:
-        print(json.dumps({"kind": kind, "a": args.a, "b": args.b, "nodes": rows}, indent=1, sort_keys=True, default=str))
+        print(
+            json.dumps({"kind": kind, "a": args.a, "b": args.b, "nodes": rows}, indent=1, sort_keys=True, default=str)
+        )
         return 0
     changed = 0
     for row in rows:
@@ -301,8 +401,11 @@ def cmd_diff(args) -> int:
         for c in items:
             print(f"{name}: {c['kind']} {c['name']}: {c['old']!r} -> {c['new']!r}")
         for metric, m in (row.get("metrics") or {}).items():
-            tol = f"  (released tolerance {m['tolerance']:.4f}: {'within' if abs(m['delta']) <= m['tolerance'] else 'OUTSIDE'})" \
-                if m.get("tolerance") is not None else ""
+            tol = (
+                f"  (released tolerance {m['tolerance']:.4f}: {'within' if abs(m['delta']) <= m['tolerance'] else 'OUTSIDE'})"
+                if m.get("tolerance") is not None
+                else ""
+            )
             print(f"{name}: {metric} {m['a']:.6g} -> {m['b']:.6g} (delta {m['delta']:+.3g}){tol}")
         changed += bool(items or row.get("metrics"))
     print(f"{kind}: {changed} of {len(rows)} differ", file=sys.stderr)
@@ -314,6 +417,7 @@ def _add_tolerance(rows: list[dict], released: Path) -> None:
     if not released.is_file():
         return
     from .stats import compare as cmp
+
     cells = cmp.released_cells(_load_released(released)["values"])
     for row in rows:
         cell = dict(part.split("=", 1) for part in row["cell"].split(","))
@@ -334,16 +438,22 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="graftbench", description=(
-        "Reproduce the frozen-backbone grafting study: a DAG of cached, stamped stages (pipeline.yaml)."))
+    p = argparse.ArgumentParser(
+        prog="graftbench",
+        description=("Reproduce the frozen-backbone grafting study: a DAG of cached, stamped stages (pipeline.yaml)."),
+    )
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--profile", help="profile name under profiles/ or a YAML path (default: smoke)")
     common.add_argument("--root", help="repository root (default: the folder holding pipeline.yaml)")
     common.add_argument("--store", help="artifact store (default: $GRAFTBENCH_STORE or .graftbench/store)")
     common.add_argument("--results", help="stable result paths root (default: $GRAFTBENCH_RESULTS or results/)")
-    common.add_argument("--set", action="append", metavar="KEY=VALUE",
-                        help="override a profile value for this command (repeatable), e.g. --set train.steps=500; "
-                             "checked by the profile schema; overriding a frozen constant labels the run exploratory")
+    common.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a profile value for this command (repeatable), e.g. --set train.steps=500; "
+        "checked by the profile schema; overriding a frozen constant labels the run exploratory",
+    )
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", parents=[common], help="run what is stale, up to and including STAGE(s)")
@@ -352,14 +462,27 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--only", help="only matrix cells matching key=val[,key=val]; 'a|b' for alternatives")
     r.add_argument("--dry-run", action="store_true", help="print what would run, run nothing")
     r.add_argument("--executor", choices=["local", "slurm"], default="local")
-    r.add_argument("--workers", type=_positive_int, help="local executor: cells run side by side (default: the profile's "
-                   "executor.local.workers, else one per visible GPU, else 1)")
-    r.add_argument("--exploratory", action="store_true",
-                   help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream")
-    r.add_argument("--heads", metavar="DIR", help="take the release stages' nodes (trained heads) from a bundle "
-                   "written by `graftbench export`, checked by sha256 and key components, instead of training them")
+    r.add_argument(
+        "--workers",
+        type=_positive_int,
+        help="local executor: cells run side by side (default: the profile's "
+        "executor.local.workers, else one per visible GPU, else 1)",
+    )
+    r.add_argument(
+        "--exploratory",
+        action="store_true",
+        help="allow matrix cells outside freeze.yaml; they are labelled exploratory downstream",
+    )
+    r.add_argument(
+        "--heads",
+        metavar="DIR",
+        help="take the release stages' nodes (trained heads) from a bundle "
+        "written by `graftbench export`, checked by sha256 and key components, instead of training them",
+    )
     r.add_argument("--quiet", action="store_true", help="print nothing but failures and the summary line")
-    r.add_argument("--json", action="store_true", help="print only a JSON report on stdout (what ran, was reused, failed)")
+    r.add_argument(
+        "--json", action="store_true", help="print only a JSON report on stdout (what ran, was reused, failed)"
+    )
     r.set_defaults(func=cmd_run)
 
     s = sub.add_parser("status", parents=[common], help="each stage/cell: fresh, stale (and why), missing, corrupt")
@@ -371,12 +494,20 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("dag", parents=[common], help="the stage graph as text")
     d.set_defaults(func=cmd_dag)
 
-    v = sub.add_parser("verify", parents=[common],
-                       help="recompute the paper's derived numbers; re-hash the profile's artifacts and check their stamps")
-    v.add_argument("--json", action="store_true", help="rows as a JSON list (id, where, released, recomputed, tolerance, status)")
-    v.add_argument("--only", choices=["claims", "artifacts", "results"],
-                   help="one check: the paper's claims, the store's artifacts, or (with --profile) the profile's "
-                        "results against the released numbers, their stamps and data digests")
+    v = sub.add_parser(
+        "verify",
+        parents=[common],
+        help="recompute the paper's derived numbers; re-hash the profile's artifacts and check their stamps",
+    )
+    v.add_argument(
+        "--json", action="store_true", help="rows as a JSON list (id, where, released, recomputed, tolerance, status)"
+    )
+    v.add_argument(
+        "--only",
+        choices=["claims", "artifacts", "results"],
+        help="one check: the paper's claims, the store's artifacts, or (with --profile) the profile's "
+        "results against the released numbers, their stamps and data digests",
+    )
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("inspect", parents=[common], help="write one run as a Rerun .rrd (no viewer needed)")
@@ -385,7 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--out", help="output .rrd (default: results/<profile>/inspect/...)")
     i.set_defaults(func=cmd_inspect)
 
-    e = sub.add_parser("export", parents=[common], help="write a release bundle of the trained heads (hub model-repo layout)")
+    e = sub.add_parser(
+        "export", parents=[common], help="write a release bundle of the trained heads (hub model-repo layout)"
+    )
     e.add_argument("out", help="a new folder")
     e.set_defaults(func=cmd_export)
 
@@ -419,10 +552,13 @@ def _say(message: str, code: int) -> int:
     return code
 
 
-_OS_FIXES = {errno.ENOSPC: "free space or point --store elsewhere", errno.EDQUOT: "free space or point --store elsewhere",
-             errno.EACCES: "make it writable, or point --store / --results elsewhere",
-             errno.EPERM: "make it writable, or point --store / --results elsewhere",
-             errno.EROFS: "the filesystem is read-only: point --store / --results elsewhere"}
+_OS_FIXES = {
+    errno.ENOSPC: "free space or point --store elsewhere",
+    errno.EDQUOT: "free space or point --store elsewhere",
+    errno.EACCES: "make it writable, or point --store / --results elsewhere",
+    errno.EPERM: "make it writable, or point --store / --results elsewhere",
+    errno.EROFS: "the filesystem is read-only: point --store / --results elsewhere",
+}
 
 
 def main(argv: list[str] | None = None) -> int:

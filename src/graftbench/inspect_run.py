@@ -5,6 +5,7 @@ frame cache), the predicted and true action chunk of each window as line strips 
 the first step of each as scalars, and the training loss on a `step` timeline.
 Open the file with `rerun <file>.rrd`.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -26,7 +27,7 @@ def _as_cell(run: str) -> dict[str, str] | None:
 
 def find_run(ws, run: str):
     """A run by cell id (axes in any order), node label or cache-key prefix -> (evaluate node, its manifest)."""
-    label = run[len("evaluate["):-1] if run.startswith("evaluate[") and run.endswith("]") else run
+    label = run[len("evaluate[") : -1] if run.startswith("evaluate[") and run.endswith("]") else run
     wanted = _as_cell(label)
     rerun = f"graftbench run evaluate --only {label} --profile {ws.profile.name}"
     for node in ws.nodes["evaluate"]:
@@ -34,19 +35,28 @@ def find_run(ws, run: str):
         ref = ws.store.read_ref(ws.profile.name, "evaluate", node.cell_id)
         if ref is None:
             if named:
-                raise GraftbenchError(f"run {node.cell_id} of profile {ws.profile.name} has not been evaluated yet; "
-                                      f"`{rerun}` evaluates it")
+                raise GraftbenchError(
+                    f"run {node.cell_id} of profile {ws.profile.name} has not been evaluated yet; "
+                    f"`{rerun}` evaluates it"
+                )
             continue
         if named or (len(run) >= 6 and ref["key"].startswith(run)):
             manifest = ws.store.manifest(ref["key"])
             if manifest is None:
-                raise StoreError(str(ws.store.object_dir(ref["key"])), f"the artifact of run {node.cell_id} is gone",
-                                 f"`{rerun}` recomputes it")
+                raise StoreError(
+                    str(ws.store.object_dir(ref["key"])),
+                    f"the artifact of run {node.cell_id} is gone",
+                    f"`{rerun}` recomputes it",
+                )
             return node, manifest
     axes = sorted({k for n in ws.nodes["evaluate"] for k in (n.cell or {})})
-    raise ConfigError("RUN", "", f"no evaluated run matches '{run}' in profile {ws.profile.name}",
-                      f"give a cell id such as '{EXAMPLE}' (axes {', '.join(axes)}), a node label, or a cache-key "
-                      f"prefix; `graftbench status evaluate --profile {ws.profile.name}` lists them")
+    raise ConfigError(
+        "RUN",
+        "",
+        f"no evaluated run matches '{run}' in profile {ws.profile.name}",
+        f"give a cell id such as '{EXAMPLE}' (axes {', '.join(axes)}), a node label, or a cache-key "
+        f"prefix; `graftbench status evaluate --profile {ws.profile.name}` lists them",
+    )
 
 
 def read_log(path: Path, topic: str, cell_id: str, rerun: str = "") -> list[dict]:
@@ -68,26 +78,35 @@ def write_rrd(ws, run: str, episode: int | None, out: Path | None) -> Path:
     folder = ws.store.out_dir(key)
     ok, detail = ws.store.verify(key)
     if not ok:
-        raise StoreError(str(folder), f"the artifact of run {node.cell_id} fails verification: {detail}",
-                         f"`{rerun}` recomputes it")
+        raise StoreError(
+            str(folder), f"the artifact of run {node.cell_id} fails verification: {detail}", f"`{rerun}` recomputes it"
+        )
     predictions = read_log(folder / "run.mcap", "/eval/prediction", node.cell_id, rerun)
     losses = read_log(folder / "run.mcap", "/train/loss", node.cell_id, rerun)
     episodes = sorted({p["episode_index"] for p in predictions})
     if not episodes:
-        raise StoreError(str(folder / "run.mcap"), f"run {node.cell_id} logged no validation predictions",
-                         f"`{rerun}` recomputes it")
+        raise StoreError(
+            str(folder / "run.mcap"), f"run {node.cell_id} logged no validation predictions", f"`{rerun}` recomputes it"
+        )
     episode = episodes[0] if episode is None else episode
     if episode not in episodes:
         shown = ", ".join(map(str, episodes[:20])) + (", ..." if len(episodes) > 20 else "")
-        raise ConfigError("--episode", str(episode), f"not a validation episode of run {node.cell_id}",
-                          f"give one of {shown} (the episode_index of the dataset)")
+        raise ConfigError(
+            "--episode",
+            str(episode),
+            f"not a validation episode of run {node.cell_id}",
+            f"give one of {shown} (the episode_index of the dataset)",
+        )
     frames_ref = ws.store.read_ref(ws.profile.name, "frames", None)
     frames = ws.store.out_dir(frames_ref["key"]) / node.cell["suite"] if frames_ref else None
     if frames is None or not (frames / "meta.json").is_file():
-        raise GraftbenchError(f"no frame cache of suite {node.cell['suite']} in profile {ws.profile.name}; "
-                              f"`graftbench run frames --profile {ws.profile.name}` builds it")
+        raise GraftbenchError(
+            f"no frame cache of suite {node.cell['suite']} in profile {ws.profile.name}; "
+            f"`graftbench run frames --profile {ws.profile.name}` builds it"
+        )
     images = FrameCache(frames).images
     import rerun as rr
+
     out = out or ws.results_dir / "inspect" / f"{node.cell_id.replace(',', '_').replace('=', '-')}_ep{episode}.rrd"
     out.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("graftbench", recording_id=key[:16])

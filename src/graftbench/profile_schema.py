@@ -5,19 +5,21 @@ every profile against it, after `--set` overrides, before anything runs. A field
 default is required; `metadata` gives its range. Kept free of heavy imports: it is loaded by
 every command.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-POSITIVE = {"min": 1}        # a count: steps, sizes, batch sizes, threads
-SEED = {"min": 0}            # numpy / torch seeds are non-negative
+POSITIVE = {"min": 1}  # a count: steps, sizes, batch sizes, threads
+SEED = {"min": 0}  # numpy / torch seeds are non-negative
 
 
 # ---- data ----------------------------------------------------------------------------------
 @dataclass
 class DataFeatures:
     """What every suite must provide (checked against each dataset's info.json by `fetch`)."""
+
     cameras: list[str]
     state_dim: int = field(metadata=POSITIVE)
     action_dim: int = field(metadata=POSITIVE)
@@ -27,19 +29,21 @@ class DataFeatures:
 @dataclass
 class HubSuite:
     """A LeRobotDataset on the hub at a pinned revision (or its copy under `data.source`)."""
+
     kind: Literal["hub"]
     repo_id: str
-    manifest: str                  # data_hashes/<name>.json, repository-relative
-    revision: str | None = None    # the dataset commit sha; `fetch` refuses to run while it is null
+    manifest: str  # data_hashes/<name>.json, repository-relative
+    revision: str | None = None  # the dataset commit sha; `fetch` refuses to run while it is null
 
 
 @dataclass
 class SyntheticSuite:
     """A suite generated here, deterministically (graftbench.data.synthetic; `fetch` checks the name)."""
+
     kind: Literal["synthetic"]
     generator: str
     episodes: int = field(metadata={"min": 2})  # at least one training and one validation episode
-    length: tuple[int, int]                    # [shortest, longest] episode, in frames
+    length: tuple[int, int]  # [shortest, longest] episode, in frames
     image_size: int = field(metadata=POSITIVE)
     seed: int = field(metadata=SEED)
     manifest: str
@@ -48,39 +52,40 @@ class SyntheticSuite:
 @dataclass
 class Data:
     features: DataFeatures
-    suites: dict[str, HubSuite | SyntheticSuite]   # suite name -> how to get it (told apart by `kind`)
-    source: str | None = None   # a folder holding <repo_id>/ copies, for machines without hub access
+    suites: dict[str, HubSuite | SyntheticSuite]  # suite name -> how to get it (told apart by `kind`)
+    source: str | None = None  # a folder holding <repo_id>/ copies, for machines without hub access
 
 
 @dataclass
 class Split:
     val_fraction: float = field(metadata={"gt": 0, "lt": 1})
     seed: int = field(metadata=SEED)
-    chunk: int = field(metadata=POSITIVE)          # action-chunk length T
+    chunk: int = field(metadata=POSITIVE)  # action-chunk length T
     window_rule: Literal["full_chunk", "padded"]
 
 
 @dataclass
 class Frames:
-    size: int = field(metadata=POSITIVE)           # the unified square resize of the frame cache
+    size: int = field(metadata=POSITIVE)  # the unified square resize of the frame cache
 
 
 # ---- training ------------------------------------------------------------------------------
 @dataclass
 class Optimizer:
-    name: Literal["adamw"]                         # the recipe is AdamW, with no schedule
+    name: Literal["adamw"]  # the recipe is AdamW, with no schedule
     lr: float = field(metadata={"gt": 0})
     weight_decay: float = field(metadata={"min": 0})
     betas: tuple[float, float]
     schedule: Literal["none"]
 
 
-PrecisionName = Literal["fp32", "bf16", "fp16"]   # graftbench.recipe.precision.PRECISIONS
+PrecisionName = Literal["fp32", "bf16", "fp16"]  # graftbench.recipe.precision.PRECISIONS
 
 
 @dataclass
 class Precision:
     """Autocast per device (recipe.precision); one value instead of the mapping applies to every device."""
+
     cuda: PrecisionName
     cpu: PrecisionName
 
@@ -100,12 +105,13 @@ class Train:
 @dataclass
 class Batch:
     micro: int = field(metadata=POSITIVE)
-    accumulation: int = field(metadata=POSITIVE)   # effective batch = micro x accumulation
+    accumulation: int = field(metadata=POSITIVE)  # effective batch = micro x accumulation
 
 
 @dataclass
 class Pretrain:
     """Native training of a tiny random-weight variant before the study freezes it."""
+
     steps: int = field(metadata=POSITIVE)
     lr: float = field(metadata={"gt": 0})
     batch: int = field(metadata=POSITIVE)
@@ -116,16 +122,16 @@ class Pretrain:
 
 @dataclass
 class Backbone:
-    variant: str                                   # "tiny", a hub id (lerobot/smolvla_base) or a local folder
+    variant: str  # "tiny", a hub id (lerobot/smolvla_base) or a local folder
     batch: Batch
-    pool_grid: int = field(metadata=POSITIVE)      # image tokens per camera = pool_grid^2
-    pretrain: Pretrain | None = None               # null: the released checkpoint is the frozen base
+    pool_grid: int = field(metadata=POSITIVE)  # image tokens per camera = pool_grid^2
+    pretrain: Pretrain | None = None  # null: the released checkpoint is the frozen base
 
 
 @dataclass
 class Encoder:
     pretrained: bool
-    weights_file: str | None = None                # local weights instead of the hub's
+    weights_file: str | None = None  # local weights instead of the hub's
     weights_sha256: str | None = None
 
 
@@ -192,13 +198,13 @@ class Profile:
     split: Split
     frames: Frames
     train: Train
-    backbones: dict[str, Backbone]                 # backbone name -> its settings
-    encoders: dict[str, Encoder]                   # encoder name -> its weights ("native": the backbone's own)
+    backbones: dict[str, Backbone]  # backbone name -> its settings
+    encoders: dict[str, Encoder]  # encoder name -> its weights ("native": the backbone's own)
     features: Features
     evaluate: Evaluate
     latency: Latency
     stats: Stats
-    matrix: dict[str, list[dict[str, Any]]]        # matrix name -> blocks of axis -> value(s); checked by the engine
+    matrix: dict[str, list[dict[str, Any]]]  # matrix name -> blocks of axis -> value(s); checked by the engine
     description: str = ""
     executor: Executor = field(default_factory=Executor)
     freeze_overrides: dict[str, str] = field(default_factory=dict)  # frozen constant -> why this profile deviates

@@ -1,5 +1,6 @@
 """Every backbone x encoder x protocol on the tiny variants (lerobot's real policy classes,
 random weights): native token shapes, only the intended tensors train, strict save/load."""
+
 from __future__ import annotations
 
 import copy
@@ -16,11 +17,19 @@ GRID = {"smolvla": 8, "pi05": 8}  # the tiny towers' own token counts (8x8)
 _STAT = {"mean": [0.0] * 8, "std": [1.0] * 8, "min": [-1.0] * 8, "max": [1.0] * 8, "q01": [-1.0] * 8, "q99": [1.0] * 8}
 NORM_STATS = {"observation.state": _STAT, "action": {k: v[:7] for k, v in _STAT.items()}}
 
-CASES = ([("P1", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]
-         + [("P2", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]  # LoRA on every architecture
-         + [("zero_image", "siglip_base"),
-            ("shuffled_image", "siglip_base"), ("attnpool", "dinov2_small"), ("perceiver", "dinov2_small"),
-            ("avgpool_ablation", "siglip_base"), ("native", "native"), ("native_through_interface", "native")])
+CASES = (
+    [("P1", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]
+    + [("P2", e) for e in ("siglip_base", "dinov2_small", "fastvit_sa12", "repvit_m1")]  # LoRA on every architecture
+    + [
+        ("zero_image", "siglip_base"),
+        ("shuffled_image", "siglip_base"),
+        ("attnpool", "dinov2_small"),
+        ("perceiver", "dinov2_small"),
+        ("avgpool_ablation", "siglip_base"),
+        ("native", "native"),
+        ("native_through_interface", "native"),
+    ]
+)
 
 
 def _batch(seed: int = 0, n: int = 2) -> dict:
@@ -121,6 +130,7 @@ def test_a_checkpoint_with_a_different_graft_does_not_load(name, tmp_path):
 def test_lerobots_own_loader_would_silently_lose_the_graft(tmp_path):
     """Why the subclasses exist: lerobot's from_pretrained is non-strict and knows no graft."""
     from lerobot.policies.smolvla import SmolVLAPolicy
+
     built = build("smolvla", "tiny", {"protocol": "P1", "encoder": "repvit_m1", "grid": 8}, FEATURES, NORM_STATS)
     built.policy.save_pretrained(tmp_path)
     plain = SmolVLAPolicy.from_pretrained(tmp_path)

@@ -3,6 +3,7 @@
 SmolVLA: a local config mirroring SmolVLM2-500M, built for real (about 35 s and 4.8 GB here).
 pi0.5: the full PI05Pytorch built on the meta device (shapes and parameter counts, no memory).
 """
+
 from __future__ import annotations
 
 import pytest
@@ -18,6 +19,7 @@ pytestmark = pytest.mark.slow
 
 def test_real_size_smolvla_native_and_siglip_graft():
     from graftbench.backbones.smolvla import build
+
     native = build("real500m", {"protocol": "native", "grid": 8}, FEATURES)
     n = sum(p.numel() for p in native.policy.parameters())
     assert abs(n / 1e6 - 450.0) < 0.1, n
@@ -33,17 +35,21 @@ def test_real_size_smolvla_native_and_siglip_graft():
     assert trainable == 739_776 and round(trainable / 1e6, 2) == 0.74
 
 
-@pytest.mark.parametrize("spec,trainable", [
-    (GraftSpec("native"), 2_361_344),                                  # multi_modal_projector 1152 -> 2048
-    (GraftSpec("P1", "siglip_base", grid=16), 1_576_448),              # the paper's 1.58M
-    (GraftSpec("P1", "dinov2_small", grid=16), 789_248),              # 384*2048 + 2048 + 2*384
-    (GraftSpec("native_through_interface", grid=16), 2_363_648),
-])
+@pytest.mark.parametrize(
+    "spec,trainable",
+    [
+        (GraftSpec("native"), 2_361_344),  # multi_modal_projector 1152 -> 2048
+        (GraftSpec("P1", "siglip_base", grid=16), 1_576_448),  # the paper's 1.58M
+        (GraftSpec("P1", "dinov2_small", grid=16), 789_248),  # 384*2048 + 2048 + 2*384
+        (GraftSpec("native_through_interface", grid=16), 2_363_648),
+    ],
+)
 def test_real_width_pi05_interface_on_the_meta_device(spec, trainable):
     from lerobot.policies.pi05 import PI05Config
     from lerobot.policies.pi05.modeling_pi05 import PI05Pytorch
 
     from graftbench.backbones.pi05 import ADAPTER
+
     inputs, outputs = FEATURES.policy_features()
     holder = nn.Module()  # stands in for the policy: the adapter reads policy.model
     with torch.device("meta"):

@@ -1,4 +1,5 @@
 """Dataset manifests: round trip, tamper detection, missing and extra files."""
+
 from __future__ import annotations
 
 import json
@@ -23,9 +24,16 @@ def test_manifest_round_trip(dataset_copy, tmp_path):
     path = hashes.write_manifest(dataset_copy, tmp_path / "m.json", extra={"repo_id": "x/y", "revision": "r1"})
     doc = hashes.verify_against(dataset_copy, path)
     assert doc["repo_id"] == "x/y" and doc["revision"] == "r1"
-    assert set(doc["files"]) == {"data/chunk-000/file-000.parquet", "meta/info.json", "meta/stats.json",
-                                 "meta/tasks.parquet", "meta/episodes/chunk-000/file-000.parquet"}
-    assert json.loads(path.read_text())["files"]["meta/info.json"]["sha256"] == sha256_file(dataset_copy / "meta/info.json")
+    assert set(doc["files"]) == {
+        "data/chunk-000/file-000.parquet",
+        "meta/info.json",
+        "meta/stats.json",
+        "meta/tasks.parquet",
+        "meta/episodes/chunk-000/file-000.parquet",
+    }
+    assert json.loads(path.read_text())["files"]["meta/info.json"]["sha256"] == sha256_file(
+        dataset_copy / "meta/info.json"
+    )
 
 
 def test_committed_manifest_matches_the_fetched_copy(dataset_copy):

@@ -1,4 +1,5 @@
 """Episode split, windows, training-only statistics, and agreement with lerobot's own loader."""
+
 from __future__ import annotations
 
 import json
@@ -73,11 +74,15 @@ def test_split_stage_outputs(smoke):
 def test_cache_windows_equal_lerobot_delta_timestamps(smoke):
     """The cached loader serves what LeRobotDataset(delta_timestamps=...) serves, resized."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     fetch = out_dir(smoke, "fetch")
     info = json.loads((fetch / "datasets.json").read_text())["spatial"]
     chunk = 50
-    ds = LeRobotDataset(info["repo_id"], root=fetch / info["folder"],
-                        delta_timestamps={"action": [i / info["fps"] for i in range(chunk)]})
+    ds = LeRobotDataset(
+        info["repo_id"],
+        root=fetch / info["folder"],
+        delta_timestamps={"action": [i / info["fps"] for i in range(chunk)]},
+    )
     cache = FrameCache(out_dir(smoke, "frames") / "spatial")
     eps = sorted(cache.episodes.values(), key=lambda e: e["from"])
     starts = np.array([0, 7, eps[1]["to"] - 3, eps[2]["from"]])  # includes a padded tail
@@ -97,4 +102,5 @@ def test_cache_windows_equal_lerobot_delta_timestamps(smoke):
 
 def torch_equal(a, b) -> bool:
     import torch
+
     return bool(torch.equal(a, b))

@@ -1,4 +1,5 @@
 """The synthetic suites: deterministic bytes, and the truth they were designed to carry."""
+
 from __future__ import annotations
 
 import json
@@ -14,7 +15,7 @@ RED = np.array(synthetic.COLOURS["red"])
 
 
 def _mask(img: np.ndarray, colour) -> np.ndarray:
-    return (np.abs(img.astype(int) - np.array(colour)).sum(-1) < 30)
+    return np.abs(img.astype(int) - np.array(colour)).sum(-1) < 30
 
 
 def _centroid_xy(img: np.ndarray) -> np.ndarray:
@@ -39,8 +40,9 @@ def test_regeneration_reproduces_the_committed_manifest(tmp_path):
     """A fresh generation in another folder and process is byte-identical to data_hashes/."""
     manifest = hashes.load_manifest(ROOT / "data_hashes" / "synthetic_spatial.json")
     p = manifest["params"]
-    synthetic.generate_in_subprocess("synthetic_spatial", tmp_path, p["episodes"], tuple(p["length"]),
-                                     p["image_size"], p["seed"])
+    synthetic.generate_in_subprocess(
+        "synthetic_spatial", tmp_path, p["episodes"], tuple(p["length"]), p["image_size"], p["seed"]
+    )
     hashes.verify_against(tmp_path / "synthetic_spatial", ROOT / "data_hashes" / "synthetic_spatial.json")
 
 
@@ -48,9 +50,16 @@ def test_spatial_target_is_in_the_image_and_nowhere_else(smoke):
     truth, cache = _first_frames(smoke, "spatial")
     fetch = out_dir(smoke, "fetch")
     from graftbench.data import lerobot_io
-    frames = {e["episode_index"]: e["from"] for e in lerobot_io.episodes(fetch / "synthetic_spatial", "local/synthetic_spatial")}
-    raw = {idx: img for idx, imgs in lerobot_io.iter_images(fetch / "synthetic_spatial", synthetic.CAMERAS[0])
-           for idx, img in zip(idx, imgs)}
+
+    frames = {
+        e["episode_index"]: e["from"]
+        for e in lerobot_io.episodes(fetch / "synthetic_spatial", "local/synthetic_spatial")
+    }
+    raw = {
+        idx: img
+        for idx, imgs in lerobot_io.iter_images(fetch / "synthetic_spatial", synthetic.CAMERAS[0])
+        for idx, img in zip(idx, imgs, strict=False)
+    }
     rng = np.random.default_rng(0)
     errors, shuffled_errors, colour_counts = [], [], set()
     for ep in truth:
@@ -67,8 +76,9 @@ def test_spatial_target_is_in_the_image_and_nowhere_else(smoke):
     # the state holds the effector, not the target: action dims 0-1 = REACH_GAIN x (target - effector)
     for ep in truth:
         t0 = frames[ep["episode_index"]]
-        np.testing.assert_allclose(cache.action[t0, :2] / synthetic.REACH_GAIN + cache.state[t0, :2], ep["target_xy"],
-                                   atol=1e-5)
+        np.testing.assert_allclose(
+            cache.action[t0, :2] / synthetic.REACH_GAIN + cache.state[t0, :2], ep["target_xy"], atol=1e-5
+        )
 
 
 def test_object_class_survives_a_shuffle_and_decides_the_action(smoke):

@@ -4,6 +4,7 @@
 
 Every stage appends its node name to <repo>/exec.log, so a test can count what really ran.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,17 +19,29 @@ import yaml
 PIPELINE = {
     "stages": {
         "gen": {"entry": "toystages.gen:run", "params": ["gen"], "files": ["inputs/*.txt"], "outputs": ["n.txt"]},
-        "square": {"entry": "toystages.square:run", "needs": ["gen"], "params": ["square"], "matrix": "xs",
-                   "outputs": ["value.txt"]},
-        "total": {"entry": "toystages.total:run", "needs": ["square"], "params": ["total"], "outputs": ["total.txt"],
-                  "publish": ["total.txt"]},
+        "square": {
+            "entry": "toystages.square:run",
+            "needs": ["gen"],
+            "params": ["square"],
+            "matrix": "xs",
+            "outputs": ["value.txt"],
+        },
+        "total": {
+            "entry": "toystages.total:run",
+            "needs": ["square"],
+            "params": ["total"],
+            "outputs": ["total.txt"],
+            "publish": ["total.txt"],
+        },
         "slow": {"entry": "toystages.slow:run", "params": ["slow"], "outputs": ["done.txt"]},
     }
 }
 # A study of its own, with axes the real one does not have: the engine must know no axis by name.
 FREEZE = {
     "axes": {"machine": ["m1"], "dataset": ["d1"], "method": ["e1", "e2"], "trial": [1, 2]},
-    "registered_by": "design", "default": {"design": "D1"}, "protocols": {"D1": {}},
+    "registered_by": "design",
+    "default": {"design": "D1"},
+    "protocols": {"D1": {}},
 }
 PROFILE = {
     "name": "toy",
@@ -106,6 +119,7 @@ class ToyRepo:
 
     def ws(self, exploratory: bool = False):
         from graftbench.engine.runner import Workspace
+
         return Workspace(self.root, "toy", self.store, exploratory=exploratory, results_root=self.root / "results")
 
     def executions(self) -> list[str]:
@@ -115,8 +129,17 @@ class ToyRepo:
     def cli(self, *args: str, check: bool = False, **kw) -> subprocess.CompletedProcess:
         env = dict(os.environ, PYTHONPATH=str(self.root))
         profile = [] if "--profile" in args else ["--profile", "toy"]
-        cmd = [sys.executable, "-m", "graftbench.cli", *args, *profile, "--store", str(self.store),
-               "--results", str(self.root / "results")]
+        cmd = [
+            sys.executable,
+            "-m",
+            "graftbench.cli",
+            *args,
+            *profile,
+            "--store",
+            str(self.store),
+            "--results",
+            str(self.root / "results"),
+        ]
         proc = subprocess.run(cmd, cwd=self.root, env=env, capture_output=True, text=True, **kw)
         if check and proc.returncode != 0:
             raise AssertionError(proc.stderr)

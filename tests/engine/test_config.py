@@ -1,4 +1,5 @@
 """Bad pipeline.yaml / profile / freeze.yaml: one clear line naming the file and the field."""
+
 from __future__ import annotations
 
 import copy
@@ -106,8 +107,16 @@ def test_frozen_constant_deviation_must_be_declared(toy):
     prof["freeze_overrides"] = {"scale": "testing"}
     toy.set_profile(prof)
     assert toy.cli("status").returncode == 0
-    assert toy.ws().deviations == [{"constant": "scale", "frozen": 1, "profile": 5, "profile_key": "total.scale",
-                                    "reason": "testing", "exploratory": False}]
+    assert toy.ws().deviations == [
+        {
+            "constant": "scale",
+            "frozen": 1,
+            "profile": 5,
+            "profile_key": "total.scale",
+            "reason": "testing",
+            "exploratory": False,
+        }
+    ]
 
 
 def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
@@ -116,6 +125,7 @@ def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
     freeze["bindings"] = {"scale": "total.scale"}
     (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
     from graftbench.engine.runner import Workspace
+
     ws = Workspace(toy.root, "toy", toy.store, overrides=[("total.scale", 5)])
     assert ws.deviations[0]["exploratory"] is True and ws.profile.get("total.scale") == 5
     report = ws.run(["total"])
@@ -129,7 +139,9 @@ def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
 @pytest.mark.parametrize("profile", ["smoke", "paper"])
 def test_shipped_profiles_load(profile):
     from pathlib import Path
+
     from graftbench.engine.runner import Workspace
+
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
     expected = ["steps", "optimizer", "pool_grid.pi05", "encoder_input"] if profile == "smoke" else []
     assert [d["constant"] for d in ws.deviations] == expected
@@ -138,6 +150,7 @@ def test_shipped_profiles_load(profile):
 def test_profiles_have_the_same_keys():
     """Nothing differs silently: both profiles set every parameter, only values differ."""
     from pathlib import Path
+
     root = Path(__file__).resolve().parents[2]
 
     def keys(d, prefix=""):

@@ -1,4 +1,5 @@
 """Matrix cells: --only, the freeze list and --exploratory labelling."""
+
 from __future__ import annotations
 
 import json
@@ -51,12 +52,16 @@ def test_exploratory_cells_are_labelled_downstream(toy):
     report = ws.run(["total"])
     assert not report.failed
     flags = {n.cell_id: n.exploratory for n in ws.nodes["square"]}
-    assert flags == {"machine=m1,dataset=d1,method=e1,trial=1,design=D1": False,
-                     "machine=m1,dataset=d1,method=e3,trial=1,design=D1": True}
+    assert flags == {
+        "machine=m1,dataset=d1,method=e1,trial=1,design=D1": False,
+        "machine=m1,dataset=d1,method=e3,trial=1,design=D1": True,
+    }
     total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
     assert total.exploratory is True
     assert (ws.store.out_dir(total.key) / "exploratory.txt").read_text() == "True"
-    ok_cell = ws.store.manifest(ws.store.read_ref("toy", "square", "machine=m1,dataset=d1,method=e1,trial=1,design=D1")["key"])
+    ok_cell = ws.store.manifest(
+        ws.store.read_ref("toy", "square", "machine=m1,dataset=d1,method=e1,trial=1,design=D1")["key"]
+    )
     assert ok_cell.exploratory is False
 
 
@@ -85,6 +90,7 @@ additions:
 
 def test_an_addition_may_only_depend_on_earlier_axes(tmp_path):
     from graftbench.engine.errors import ConfigError
+
     freeze = tmp_path / "freeze.yaml"
     freeze.write_text("""
 axes: {rep: [1], model: [e1]}
@@ -99,15 +105,26 @@ additions: [{axis: rep, values: [2], where: {model: [e1]}}]
 
 def test_the_study_matrix_has_the_papers_70_runs():
     from pathlib import Path
+
     from graftbench.engine.runner import Workspace
+
     root = Path(__file__).resolve().parents[2]
     for profile in ("smoke", "paper"):
         cells = [n.cell for n in Workspace(root, profile, store_root=Path("/tmp/unused-store")).nodes["train"]]
         by = {}
         for c in cells:
             by[c["protocol"]] = by.get(c["protocol"], 0) + 1
-        assert by == {"P1": 40, "native": 8, "native_through_interface": 4, "zero_image": 4, "shuffled_image": 4,
-                      "P2": 4, "avgpool_ablation": 2, "attnpool": 2, "perceiver": 2}
+        assert by == {
+            "P1": 40,
+            "native": 8,
+            "native_through_interface": 4,
+            "zero_image": 4,
+            "shuffled_image": 4,
+            "P2": 4,
+            "avgpool_ablation": 2,
+            "attnpool": 2,
+            "perceiver": 2,
+        }
         assert sum(1 for c in cells if c["protocol"] == "P1" and c["seed"] == 44) == 8
 
 

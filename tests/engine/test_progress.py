@@ -1,4 +1,5 @@
 """The progress line of `graftbench run`, its estimates, and the quiet / --json modes."""
+
 from __future__ import annotations
 
 import io
@@ -8,8 +9,9 @@ from graftbench.engine.progress import DEFAULT_S, Progress
 
 
 def test_estimates_come_from_the_nodes_own_history_then_the_stage_median():
-    est = Progress.estimate({"train": [10.0, 30.0]}, {"train[a]": 12.0}, {"train[a]": "train", "train[b]": "train",
-                                                                         "paper": "paper"})
+    est = Progress.estimate(
+        {"train": [10.0, 30.0]}, {"train[a]": 12.0}, {"train[a]": "train", "train[b]": "train", "paper": "paper"}
+    )
     assert est == {"train[a]": 12.0, "train[b]": 20.0, "paper": DEFAULT_S}
 
 

@@ -1,4 +1,5 @@
 """The typed-config validator (graftbench.engine.schema) and the study's profile schema."""
+
 from __future__ import annotations
 
 import copy
@@ -59,16 +60,19 @@ def test_a_negative_learning_rate_is_refused():
     assert "greater than 0" in err.problem
 
 
-@pytest.mark.parametrize("path, value, words", [
-    (("split", "val_fraction"), 1.0, "less than 1"),
-    (("split", "val_fraction"), 0, "greater than 0"),
-    (("train", "threads"), 0, "at least 1"),
-    (("executor", "local", "workers"), 0, "at least 1"),
-    (("train", "normalisation"), "offical", "one of 'unified', 'official'"),
-    (("data", "suites", "spatial", "kind"), "hubb", "one of 'hub', 'synthetic'"),
-    (("data", "suites", "spatial", "length"), [52], "a list of 2 items"),
-    (("backbones", "pi05", "batch", "micro"), 2.5, "an integer"),
-])
+@pytest.mark.parametrize(
+    "path, value, words",
+    [
+        (("split", "val_fraction"), 1.0, "less than 1"),
+        (("split", "val_fraction"), 0, "greater than 0"),
+        (("train", "threads"), 0, "at least 1"),
+        (("executor", "local", "workers"), 0, "at least 1"),
+        (("train", "normalisation"), "offical", "one of 'unified', 'official'"),
+        (("data", "suites", "spatial", "kind"), "hubb", "one of 'hub', 'synthetic'"),
+        (("data", "suites", "spatial", "length"), [52], "a list of 2 items"),
+        (("backbones", "pi05", "batch", "micro"), 2.5, "an integer"),
+    ],
+)
 def test_ranges_and_types_of_the_profile(path, value, words):
     data = _profile("smoke")
     node = data
@@ -128,8 +132,13 @@ class Vehicle:
     armoured: bool = False
 
 
-GOOD = {"label": "cart", "wheels": [{"radius": 1}, {"radius": 0.5}], "size": [3, 4], "colour": "red",
-        "drive": {"front": {"kind": "motor", "watts": 500}, "top": {"kind": "sail", "area": 2.5}}}
+GOOD = {
+    "label": "cart",
+    "wheels": [{"radius": 1}, {"radius": 0.5}],
+    "size": [3, 4],
+    "colour": "red",
+    "drive": {"front": {"kind": "motor", "watts": 500}, "top": {"kind": "sail", "area": 2.5}},
+}
 
 
 def _toy(**changes) -> dict:
@@ -143,24 +152,27 @@ def test_toy_tree_validates():
     validate(_toy(owner=None, armoured=True), Vehicle, "v.yaml")
 
 
-@pytest.mark.parametrize("data, field_, words", [
-    (_toy(label=3), "label", "must be a string, got int 3"),
-    (_toy(wheels=[{"radius": 1}, {"radius": "big"}]), "wheels[1].radius", "must be a number"),
-    (_toy(wheels=[{"radius": 5}]), "wheels[0].radius", "at most 2"),
-    (_toy(wheels=[{"radius": 0}]), "wheels[0].radius", "at least 0.1"),
-    (_toy(size=[3]), "size", "a list of 2 items"),
-    (_toy(size=[3, True]), "size[1]", "an integer, got bool True"),
-    (_toy(colour="green"), "colour", "one of ['red', 'blue']"),
-    (_toy(armoured=1), "armoured", "true or false"),
-    (_toy(owner=7), "owner", "a string or null"),
-    (_toy(drive={"front": {"kind": "oar"}}), "drive.front.kind", "one of 'motor', 'sail'"),
-    (_toy(drive={"front": {"watts": 5}}), "drive.front.kind", "missing required key"),
-    (_toy(drive={"front": {"kind": "sail", "watts": 5}}), "drive.front.watts", "unknown key"),
-    (_toy(drive={"front": {"kind": "motor", "watts": 5.5}}), "drive.front.watts", "an integer"),
-    (_toy(drive=[1]), "drive", "must be a mapping"),
-    (_toy(lable="x"), "lable", "did you mean 'label'?"),
-    ({k: v for k, v in GOOD.items() if k != "size"}, "size", "missing required key"),
-])
+@pytest.mark.parametrize(
+    "data, field_, words",
+    [
+        (_toy(label=3), "label", "must be a string, got int 3"),
+        (_toy(wheels=[{"radius": 1}, {"radius": "big"}]), "wheels[1].radius", "must be a number"),
+        (_toy(wheels=[{"radius": 5}]), "wheels[0].radius", "at most 2"),
+        (_toy(wheels=[{"radius": 0}]), "wheels[0].radius", "at least 0.1"),
+        (_toy(size=[3]), "size", "a list of 2 items"),
+        (_toy(size=[3, True]), "size[1]", "an integer, got bool True"),
+        (_toy(colour="green"), "colour", "one of ['red', 'blue']"),
+        (_toy(armoured=1), "armoured", "true or false"),
+        (_toy(owner=7), "owner", "a string or null"),
+        (_toy(drive={"front": {"kind": "oar"}}), "drive.front.kind", "one of 'motor', 'sail'"),
+        (_toy(drive={"front": {"watts": 5}}), "drive.front.kind", "missing required key"),
+        (_toy(drive={"front": {"kind": "sail", "watts": 5}}), "drive.front.watts", "unknown key"),
+        (_toy(drive={"front": {"kind": "motor", "watts": 5.5}}), "drive.front.watts", "an integer"),
+        (_toy(drive=[1]), "drive", "must be a mapping"),
+        (_toy(lable="x"), "lable", "did you mean 'label'?"),
+        ({k: v for k, v in GOOD.items() if k != "size"}, "size", "missing required key"),
+    ],
+)
 def test_toy_tree_errors(data, field_, words):
     err = _error(data, Vehicle, "v.yaml")
     assert err.field == field_, str(err)

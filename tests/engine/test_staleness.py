@@ -1,4 +1,5 @@
 """Cache keys: what changes makes which nodes stale, and why `status` says they are."""
+
 from __future__ import annotations
 
 import graftbench.engine.hashing as hashing
@@ -54,7 +55,8 @@ def test_code_change_in_one_module_stales_only_its_stages(toy):
     states = toy.states()
     assert states["total"] == ("stale", "code toystages.total changed")
     assert {k: v[0] for k, v in states.items() if k != "total"} == dict.fromkeys(
-        ["gen", "square[x=1]", "square[x=2]", "square[x=3]", "slow"], "fresh")
+        ["gen", "square[x=1]", "square[x=2]", "square[x=3]", "slow"], "fresh"
+    )
 
 
 def test_shared_module_change_stales_every_stage_importing_it(toy):
@@ -68,8 +70,9 @@ def test_shared_module_change_stales_every_stage_importing_it(toy):
 def test_comments_docstrings_and_formatting_do_not_stale(toy):
     _run(toy, "total", "slow")
     src = (toy.root / "toystages/total.py").read_text()
-    edited = '"""A docstring added."""\n# a comment\n' + src.replace("def run(ctx):", "def run(ctx):  # why\n\n") \
-        .replace("sum(vals)", "sum( vals )")
+    edited = '"""A docstring added."""\n# a comment\n' + src.replace(
+        "def run(ctx):", "def run(ctx):  # why\n\n"
+    ).replace("sum(vals)", "sum( vals )")
     toy.write("toystages/total.py", edited)
     assert {v[0] for v in toy.states().values()} == {"fresh"}
 
@@ -106,16 +109,21 @@ def _with_settings(toy, record_time: bool = False):
     """square reads an execution setting (square.threads) and notes a volatile fact; its run.json
     lines are collected into values.jsonl."""
     import yaml
+
     pipe = yaml.safe_load((toy.root / "pipeline.yaml").read_text())
-    pipe["settings"] = {"square.threads": {"may_change_bits": True, "why": "test"},
-                        "square.every": {"may_change_bits": False, "why": "test"}}
+    pipe["settings"] = {
+        "square.threads": {"may_change_bits": True, "why": "test"},
+        "square.every": {"may_change_bits": False, "why": "test"},
+    }
     pipe["stages"]["square"]["outputs"] = ["value.txt", "row.json"]
     pipe["stages"]["square"]["collect"] = ["row.json:rows.jsonl"]
     toy.set_pipeline(pipe)
     prof = toy.profile()
     prof["square"].update(threads=1, every=10)
     toy.set_profile(prof)
-    toy.write("toystages/square.py", """
+    toy.write(
+        "toystages/square.py",
+        """
         import json
         import time
         from toystages.common import log
@@ -127,7 +135,8 @@ def _with_settings(toy, record_time: bool = False):
             (ctx.out / "value.txt").write_text(str(v))
             (ctx.out / "row.json").write_text(json.dumps({"x": ctx.cell["x"], "value": v}) + "\\n")
             ctx.note(wall_s=time.time(), threads=ctx.p("square.threads"))
-        """)
+        """,
+    )
 
 
 def test_execution_settings_do_not_change_keys(toy):
@@ -147,6 +156,7 @@ def test_execution_settings_do_not_change_keys(toy):
 
 def test_settings_and_notes_go_to_the_manifest_and_the_joined_log(toy):
     import json
+
     _with_settings(toy)
     ws = toy.ws()
     _run(toy, "total")
@@ -178,6 +188,7 @@ def test_a_rerun_reproduces_the_output_digest_and_leaves_downstream_fresh(toy):
 
 def test_verify_flags_a_results_log_that_mixes_bit_changing_settings(toy):
     from graftbench.engine.verify import verify_settings
+
     _with_settings(toy)
     _run(toy, "total")
     assert {r["status"] for r in verify_settings(toy.ws())} == {"pass"}
@@ -193,6 +204,7 @@ def test_verify_flags_a_results_log_that_mixes_bit_changing_settings(toy):
 
 def test_a_stage_code_digest_covers_both_trees_but_not_the_engine():
     from pathlib import Path
+
     root = Path(__file__).resolve().parents[2]
     closure = hashing.module_closure("stages.evaluate", [root / "src", root])
     assert {"stages.evaluate", "stages.train", "graftbench.recipe.evaluate", "graftbench.recipe.train"} <= set(closure)

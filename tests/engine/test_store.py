@@ -1,5 +1,6 @@
 """The store: corrupted artifacts are caught and recomputed, killed stages publish nothing,
 two processes never corrupt each other."""
+
 from __future__ import annotations
 
 import json
@@ -62,9 +63,13 @@ def test_killed_stage_publishes_nothing_and_the_rerun_completes(toy):
     prof["slow"]["seconds"] = 30
     toy.set_profile(prof)
     env = dict(os.environ, PYTHONPATH=str(toy.root))
-    proc = subprocess.Popen([sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy",
-                             "--store", str(toy.store)], cwd=toy.root, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy", "--store", str(toy.store)],
+        cwd=toy.root,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not list((toy.store / "tmp").glob("*/out/partial.txt")):
         time.sleep(0.1)
@@ -86,8 +91,10 @@ def test_two_concurrent_processes_run_a_node_once(toy):
     toy.set_profile(prof)
     env = dict(os.environ, PYTHONPATH=str(toy.root))
     cmd = [sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy", "--store", str(toy.store)]
-    procs = [subprocess.Popen(cmd, cwd=toy.root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for _ in range(2)]
+    procs = [
+        subprocess.Popen(cmd, cwd=toy.root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
     outs = [p.communicate(timeout=120) for p in procs]
     for _, err in outs:
         print(err)  # shown in full if the assertion below fails
@@ -99,7 +106,9 @@ def test_two_concurrent_processes_run_a_node_once(toy):
 
 
 def test_failing_stage_publishes_nothing_and_is_reported(toy):
-    toy.write("toystages/slow.py", "def run(ctx):\n    (ctx.out / 'done.txt').write_text('x')\n    raise ValueError('boom')\n")
+    toy.write(
+        "toystages/slow.py", "def run(ctx):\n    (ctx.out / 'done.txt').write_text('x')\n    raise ValueError('boom')\n"
+    )
     proc = toy.cli("run", "slow")
     assert proc.returncode == 1
     assert "stage slow failed: ValueError: boom" in proc.stderr

@@ -1,4 +1,5 @@
 """`graftbench trace` and `graftbench diff` on the toy pipeline (from manifests and run records)."""
+
 from __future__ import annotations
 
 import json
@@ -43,6 +44,7 @@ def test_diff_of_two_stores_names_the_changed_param_and_code(toy):
     prof["total"]["scale"] = 3
     toy.set_profile(prof)
     from graftbench.engine.runner import Workspace
+
     Workspace(toy.root, "toy", other).run(["total"])
     proc = toy.cli("diff", str(toy.store), str(other), "--json", check=True)
     rows = {r["node"]: r for r in json.loads(proc.stdout)["nodes"]}
@@ -72,6 +74,7 @@ def test_environment_stamp_and_mixed_environments_are_flagged(toy, tmp_path):
 
     from graftbench.engine.stamp import environment_stamp
     from graftbench.engine.verify import verify_settings
+
     (toy.root / "uv.lock").write_text("lock")
     env = environment_stamp(toy.root, ("numpy",))
     assert env["uv_lock_sha256"] and env["libraries"]["numpy"] and env["torch"]["version"]
@@ -83,11 +86,15 @@ def test_environment_stamp_and_mixed_environments_are_flagged(toy, tmp_path):
     ws.results_dir.mkdir(parents=True, exist_ok=True)
     (ws.results_dir / "rows.jsonl").write_text('{"environment_digest": "aaa"}\n{"environment_digest": "bbb"}\n')
     rows = {r["id"]: r for r in verify_settings(ws)}
-    assert rows["environment:rows.jsonl"]["status"] == "fail" and "2 environments" in rows["environment:rows.jsonl"]["detail"]
+    assert (
+        rows["environment:rows.jsonl"]["status"] == "fail"
+        and "2 environments" in rows["environment:rows.jsonl"]["detail"]
+    )
 
 
 def _released_toy(toy):
     import yaml
+
     pipe = yaml.safe_load((toy.root / "pipeline.yaml").read_text())
     pipe["release"] = {"stages": ["square"]}
     toy.set_pipeline(pipe)

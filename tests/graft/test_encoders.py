@@ -1,4 +1,5 @@
 """The encoder registry: parameter counts as loaded, feature taps, projector sizes."""
+
 from __future__ import annotations
 
 import pytest
@@ -19,13 +20,16 @@ def encoders():
 
 def test_registry_is_the_pre_registered_pool():
     import yaml
+
     from tests.conftest import ROOT
+
     assert set(ENCODERS) == set(yaml.safe_load((ROOT / "freeze.yaml").read_text())["axes"]["encoder"])
 
 
 def test_registry_carries_the_report_vocabulary():
     """Display names and colours live on the registry entries, the native tower's included."""
     from graftbench.graft.encoders import NATIVE, colour, display_name, spec
+
     names = [*ENCODERS, NATIVE.name]
     assert all(spec(n).display and spec(n).colour for n in names)
     assert len({colour(n) for n in names}) == len(names), "every encoder its own colour"
@@ -55,7 +59,9 @@ def test_projector_sizes_fall_in_the_papers_range(name):
 
 
 def test_projector_sizes_quoted_by_the_paper():
-    size = lambda c, w: round(parameter_count(AvgPoolHead(InterfaceSpec(c, w, 8))) / 1e6, 2)
+    def size(c, w):
+        return round(parameter_count(AvgPoolHead(InterfaceSpec(c, w, 8))) / 1000000.0, 2)
+
     assert size(768, 960) == 0.74 and size(384, 960) == 0.37 and size(768, 2048) == 1.58
 
 
@@ -84,7 +90,9 @@ def test_unknown_encoder_lists_the_registry():
 def test_local_weights_file_is_checked_and_loaded(tmp_path):
     """The paper profile's offline path: pretrained weights from a file, verified by sha256."""
     import hashlib
+
     import timm
+
     src = timm.create_model("repvit_m1", pretrained=False, num_classes=0)
     torch.nn.init.constant_(next(src.parameters()), 0.125)
     path = tmp_path / "repvit_m1.pth"

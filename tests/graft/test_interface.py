@@ -1,12 +1,19 @@
 """The fixed interface: controls, heads and their sizes, normalisation."""
+
 from __future__ import annotations
 
 import pytest
 import torch
 
 from graftbench.graft.encoders import build_encoder, parameter_count
-from graftbench.graft.interface import (AttnPoolHead, GraftedVision, InterfaceSpec, PerceiverHead, shuffle_pixels,
-                                        tokens_to_grid)
+from graftbench.graft.interface import (
+    AttnPoolHead,
+    GraftedVision,
+    InterfaceSpec,
+    PerceiverHead,
+    shuffle_pixels,
+    tokens_to_grid,
+)
 
 
 def test_shuffle_keeps_each_images_pixels_and_ties_the_channels():
@@ -114,19 +121,16 @@ def test_cached_encoder_grid_gives_every_head_the_output_of_the_encoder(pool):
     with vision.precomputed([grid]):
         cached = vision(img)
     assert torch.allclose(online, cached, atol=1e-6)
-    with pytest.raises(RuntimeError, match="not used"):
-        with vision.precomputed([grid, grid]):
-            vision(img)
+    with pytest.raises(RuntimeError, match="not used"), vision.precomputed([grid, grid]):
+        vision(img)
 
 
 def test_cached_grids_are_refused_where_the_encoder_output_is_not_fixed():
     enc = build_encoder("repvit_m1")
     enc.requires_grad_(False)
     shuffled = GraftedVision(InterfaceSpec(enc.channels, 32, 4, image_control="shuffle"), enc)
-    with pytest.raises(ValueError):
-        with shuffled.precomputed([]):
-            pass
+    with pytest.raises(ValueError), shuffled.precomputed([]):
+        pass
     enc.requires_grad_(True)  # as under P2, where LoRA adapters train inside the encoder
-    with pytest.raises(ValueError):
-        with GraftedVision(InterfaceSpec(enc.channels, 32, 4), enc).precomputed([]):
-            pass
+    with pytest.raises(ValueError), GraftedVision(InterfaceSpec(enc.channels, 32, 4), enc).precomputed([]):
+        pass

@@ -1,4 +1,5 @@
 """fetch through the hub code path with a local `data.source` copy, and every bad input it refuses."""
+
 from __future__ import annotations
 
 import json
@@ -28,8 +29,15 @@ def hub_copy(smoke, tmp_path):
 def _workspace(tmp_path, manifest, **suite_overrides):
     prof = yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())
     prof["data"]["source"] = str(tmp_path / "source")
-    prof["data"]["suites"] = {"object": {"kind": "hub", "repo_id": REPO_ID, "revision": REVISION,
-                                         "manifest": str(manifest), **suite_overrides}}
+    prof["data"]["suites"] = {
+        "object": {
+            "kind": "hub",
+            "repo_id": REPO_ID,
+            "revision": REVISION,
+            "manifest": str(manifest),
+            **suite_overrides,
+        }
+    }
     features = suite_overrides.pop("features", None)
     if features:
         prof["data"]["features"].update(features)

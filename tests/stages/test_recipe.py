@@ -3,6 +3,7 @@
 The loop's contract: an interrupted run resumed from its last checkpoint ends bitwise equal to an
 uninterrupted one; checkpoints are safetensors + JSON (nothing to unpickle); `train.precision`
 picks the autocast per device."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -51,6 +52,7 @@ def _stop_after(n):
             if i == n:
                 raise Killed
             yield step
+
     return progress
 
 
@@ -64,20 +66,27 @@ def _fit(folder, progress=lambda it, desc: it):
 def test_an_interrupted_run_resumes_bitwise(tmp_path):
     whole, whole_fit = _fit(tmp_path / "a")
     with pytest.raises(Killed):
-        _fit(tmp_path / "b", progress=_stop_after(5))          # steps 0-4 done, checkpoint at step 4
+        _fit(tmp_path / "b", progress=_stop_after(5))  # steps 0-4 done, checkpoint at step 4
     assert Checkpointer(tmp_path / "b").latest().name == "step-0000004"
     resumed, resumed_fit = _fit(tmp_path / "b")
     assert resumed_fit.resumed_from == 4 and whole_fit.resumed_from == 0
     assert resumed_fit.losses == whole_fit.losses and len(whole_fit.losses) == RECIPE.steps
-    assert all(torch.equal(a, b) for a, b in zip(whole.state_dict().values(), resumed.state_dict().values(), strict=True))
+    assert all(
+        torch.equal(a, b) for a, b in zip(whole.state_dict().values(), resumed.state_dict().values(), strict=True)
+    )
 
 
 def test_checkpoints_are_safetensors_and_json(tmp_path):
     _fit(tmp_path)
     ckpt = Checkpointer(tmp_path).latest()
-    assert sorted(p.name for p in ckpt.iterdir()) == ["optimizer.safetensors", "rng.safetensors", "state.json",
-                                                     "trainable.safetensors"]
+    assert sorted(p.name for p in ckpt.iterdir()) == [
+        "optimizer.safetensors",
+        "rng.safetensors",
+        "state.json",
+        "trainable.safetensors",
+    ]
     from safetensors.torch import load_file
+
     assert load_file(ckpt / "rng.safetensors")["torch"].dtype == torch.uint8
 
 

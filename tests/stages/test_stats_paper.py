@@ -4,6 +4,7 @@ The profile below is the smoke profile with a smaller `matrix:` (a subset of the
 nothing is exploratory) and 5 latency iterations; it shares the session's smoke store, so the
 fetched data, frames, features and tiny bases are reused.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -20,14 +21,17 @@ from .test_train_evaluate import RUN_KEYS
 MINI_MATRIX = {
     "bases": [{"backbone": "smolvla", "suite": "spatial"}, {"backbone": "pi05", "suite": "object"}],
     "features": [{"encoder": "repvit_m1", "suite": ["spatial", "object"]}],
-    "runs": [{"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "protocol": "P1", "seed": [42, 43]},
-             {"backbone": "pi05", "suite": "object", "encoder": "repvit_m1", "protocol": "P1", "seed": 42}],
+    "runs": [
+        {"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "protocol": "P1", "seed": [42, 43]},
+        {"backbone": "pi05", "suite": "object", "encoder": "repvit_m1", "protocol": "P1", "seed": 42},
+    ],
 }
 
 
 @pytest.fixture(scope="module")
 def reported(evaluated, tmp_path_factory):
     from graftbench.engine.runner import Workspace
+
     profile = yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())
     profile.update(name="mini", matrix=MINI_MATRIX)
     profile["latency"]["iterations"] = 5
@@ -64,6 +68,7 @@ def test_stats_come_from_the_results_log(reported):
 def test_stats_outputs_are_reproducible(reported):
     """Same rows, same bytes: stats.json and every generated table and figure (no dates, no host facts)."""
     from graftbench.engine.hashing import tree_digests
+
     out = _out(reported, "stats")
     before = tree_digests(out)
     report = reported.run(["stats"], force=True)
@@ -80,6 +85,7 @@ def test_figures_name_their_results(reported):
     for name in ("fig_ranking", "fig_native_vs_best", "fig_latency_quality", "fig_loss_curves"):
         assert (gen / f"{name}.png").stat().st_size > 1000 and (gen / f"{name}.pdf").is_file()
     from PIL import Image
+
     assert "runs.jsonl" in Image.open(gen / "fig_ranking.png").info["Source"]
 
 
@@ -92,6 +98,7 @@ def test_report_pdf_renders_and_says_what_smoke_is(reported, tmp_path):
     subprocess.run(["pdftoppm", "-png", "-r", "60", "-f", "1", "-l", "1", str(pdf), str(tmp_path / "page")], check=True)
     page = next(tmp_path.glob("page*.png"))
     from PIL import Image
+
     assert Image.open(page).size[0] > 300
     text = subprocess.run(["pdftotext", str(pdf), "-"], capture_output=True, text=True, check=True).stdout
     assert "random weights" in text and "synthetic" in text
@@ -100,8 +107,9 @@ def test_report_pdf_renders_and_says_what_smoke_is(reported, tmp_path):
 
 def test_verify_profile_compares_with_the_released_numbers(reported):
     from graftbench.cli import _results_rows
+
     rows = {r["id"]: r for r in _results_rows(reported)}
     assert rows["result:smolvla.spatial.siglip_base"]["recomputed"] == "not run"
-    assert rows["top1:smolvla.spatial"]["recomputed"] == "repvit_m1"      # the only encoder run
+    assert rows["top1:smolvla.spatial"]["recomputed"] == "repvit_m1"  # the only encoder run
     assert rows["top1:smolvla.spatial"]["status"] == "fail"
     assert rows["data:spatial"]["status"] == "pass" and rows["stamps:freeze_digest"]["status"] == "pass"

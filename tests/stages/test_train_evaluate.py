@@ -1,6 +1,7 @@
 """train / evaluate / controls on the smoke profile: results rows (deterministic outputs, provenance
 and notes joined by the engine), MCAP logs, Rerun recordings, the grid cache's equivalence, and
 bitwise resume after SIGKILL."""
+
 from __future__ import annotations
 
 import copy
@@ -20,10 +21,34 @@ from graftbench.recipe import mcap_log
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir
 
 # what run.json holds: only what the inputs determine
-RUN_KEYS = {"backbone", "suite", "encoder", "protocol", "seed", "val_mse", "val_l1", "val_mse_norm", "val_l1_norm",
-            "n_windows", "n_values", "per_episode", "trainable_params", "steps"}
+RUN_KEYS = {
+    "backbone",
+    "suite",
+    "encoder",
+    "protocol",
+    "seed",
+    "val_mse",
+    "val_l1",
+    "val_mse_norm",
+    "val_l1_norm",
+    "n_windows",
+    "n_values",
+    "per_episode",
+    "trainable_params",
+    "steps",
+}
 # what the engine joins into each line of the published log
-PROVENANCE = {"cache_key", "commit", "describe", "dirty", "freeze_digest", "exploratory", "profile", "settings", "notes"}
+PROVENANCE = {
+    "cache_key",
+    "commit",
+    "describe",
+    "dirty",
+    "freeze_digest",
+    "exploratory",
+    "profile",
+    "settings",
+    "notes",
+}
 TRAIN_KEYS = {"losses", "steps", "trainable_params", "encoder_path"}
 
 
@@ -37,8 +62,10 @@ def test_outputs_hold_only_what_the_inputs_determine(evaluated):
 
 def test_results_log_rows(evaluated):
     rows = [json.loads(line) for line in (evaluated.results_dir / "runs.jsonl").read_text().splitlines()]
-    cells = {f"backbone={r['backbone']},suite={r['suite']},encoder={r['encoder']},seed={r['seed']},protocol={r['protocol']}"
-             for r in rows}
+    cells = {
+        f"backbone={r['backbone']},suite={r['suite']},encoder={r['encoder']},seed={r['seed']},protocol={r['protocol']}"
+        for r in rows
+    }
     assert set(SMOKE_CELLS.values()) <= cells
     for r in rows:
         assert set(r) >= RUN_KEYS | PROVENANCE, (RUN_KEYS | PROVENANCE) - set(r)
@@ -60,6 +87,7 @@ def test_mcap_log_has_the_loss_curve_and_every_window(evaluated):
     assert [m["step"] for m in losses] == list(range(1, row["steps"] + 1))
     assert len(preds) == row["n_windows"] and len(preds[0]["pred"]) == 50 and len(preds[0]["pred"][0]) == 7
     from mcap.reader import make_reader
+
     with open(folder / "run.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
@@ -67,25 +95,34 @@ def test_mcap_log_has_the_loss_curve_and_every_window(evaluated):
 
 def test_inspect_writes_a_rerun_recording(evaluated, tmp_path):
     from graftbench.inspect_run import write_rrd
+
     path = write_rrd(evaluated, SMOKE_CELLS["pi05"], None, tmp_path / "run.rrd")
     assert path.stat().st_size > 10_000
     assert path.read_bytes()[:4] == b"RRF2"
 
 
-@pytest.mark.parametrize("backbone,protocol", [("smolvla", "P1"), ("pi05", "P1"), ("smolvla", "attnpool"),
-                                               ("pi05", "perceiver")])
+@pytest.mark.parametrize(
+    "backbone,protocol", [("smolvla", "P1"), ("pi05", "P1"), ("smolvla", "attnpool"), ("pi05", "perceiver")]
+)
 def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, protocol):
     """The grid cache is an optimisation, not a different model: same batch, same noise, any head."""
     from graftbench.recipe import grid_cache
     from graftbench.recipe.cell import build_cell, collate, features_of, graft_spec, load_data
+
     cell = dict(kv.split("=") for kv in SMOKE_CELLS[backbone].split(","))
     cell.update(seed=int(cell["seed"]), protocol=protocol)
     prof = evaluated.profile
     data = load_data(out_dir(evaluated, "split"), out_dir(evaluated, "frames"), cell["suite"])
     feats = features_of(prof.get("data.features"), data.chunk, prof.get("frames.size"))
     bcfg = prof.get(f"backbones.{backbone}")
-    built = build_cell(cell, graft_spec(cell, bcfg, prof.get(f"encoders.{cell['encoder']}"), prof.get("train")),
-                       bcfg, feats, data.norm_stats, "cpu")
+    built = build_cell(
+        cell,
+        graft_spec(cell, bcfg, prof.get(f"encoders.{cell['encoder']}"), prof.get("train")),
+        bcfg,
+        feats,
+        data.norm_stats,
+        "cpu",
+    )
     features_dir = out_dir(evaluated, "features", f"suite={cell['suite']},encoder={cell['encoder']}")
     grids = grid_cache.GridCache(features_dir)
     windows = data.windows("train")
@@ -101,6 +138,7 @@ def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, pr
 
 def test_uncacheable_protocols_say_why():
     from graftbench.recipe.grid_cache import cacheable
+
     for p in ("P1", "avgpool_ablation", "attnpool", "perceiver"):
         assert cacheable(p) == (True, "cached")
     assert cacheable("zero_image")[0] is True
@@ -112,17 +150,30 @@ def test_uncacheable_protocols_say_why():
 def test_killed_training_resumes_bitwise(evaluated, tmp_path):
     """SIGKILL mid-run, run again: the result equals an uninterrupted run's, bit for bit (CPU)."""
     from safetensors.torch import load_file
+
     prof = yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())
     prof["train"].update(steps=40, checkpoint_every=5)
     path = tmp_path / "resume.yaml"
     path.write_text(yaml.safe_dump(prof))
     cell = SMOKE_CELLS["smolvla"]
     store = evaluated.store.root
-    cmd = [sys.executable, "-m", "graftbench.cli", "run", "train", "--profile", str(path), "--store", str(store),
-           "--only", cell]
+    cmd = [
+        sys.executable,
+        "-m",
+        "graftbench.cli",
+        "run",
+        "train",
+        "--profile",
+        str(path),
+        "--store",
+        str(store),
+        "--only",
+        cell,
+    ]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     subprocess.run(cmd, check=True, capture_output=True, env=env, cwd=ROOT)
     from graftbench.engine.runner import Workspace
+
     ws = Workspace(ROOT, str(path), store_root=store)
     key = ws.store.read_ref(ws.profile.name, "train", cell)["key"]
     uninterrupted = load_file(ws.store.out_dir(key) / "trainable.safetensors")
@@ -151,24 +202,29 @@ def test_killed_training_resumes_bitwise(evaluated, tmp_path):
 
 def test_control_gaps_by_hand():
     from stages.controls import gaps
+
     base = {"backbone": "b", "suite": "s", "seed": 42}
-    rows = [dict(base, protocol="P1", encoder="siglip_base", val_mse=0.10),
-            dict(base, protocol="zero_image", encoder="siglip_base", val_mse=0.15),
-            dict(base, protocol="shuffled_image", encoder="siglip_base", val_mse=0.12),
-            dict(base, protocol="native", encoder="native", val_mse=0.08),
-            dict(base, protocol="native_through_interface", encoder="native", val_mse=0.04)]
+    rows = [
+        dict(base, protocol="P1", encoder="siglip_base", val_mse=0.10),
+        dict(base, protocol="zero_image", encoder="siglip_base", val_mse=0.15),
+        dict(base, protocol="shuffled_image", encoder="siglip_base", val_mse=0.12),
+        dict(base, protocol="native", encoder="native", val_mse=0.08),
+        dict(base, protocol="native_through_interface", encoder="native", val_mse=0.04),
+    ]
     g = gaps(rows, "siglip_base", 42)["b/s"]
     assert g["vision_gap"] == pytest.approx(0.5) and g["shuffle_gap"] == pytest.approx(0.2)
     assert g["wrapper_gap"] == pytest.approx(-0.5)
     assert gaps(rows[:1], "siglip_base", 42)["b/s"]["vision_gap"] is None
     # the reference cell comes from the arguments (freeze.yaml's study.controls), not from the code
     assert gaps(rows, "siglip_base", 43)["b/s"]["vision_gap"] is None
-    assert gaps([dict(r, encoder="dinov2_small") if r["encoder"] == "siglip_base" else r for r in rows],
-                "dinov2_small", 42)["b/s"]["vision_gap"] == pytest.approx(0.5)
+    assert gaps(
+        [dict(r, encoder="dinov2_small") if r["encoder"] == "siglip_base" else r for r in rows], "dinov2_small", 42
+    )["b/s"]["vision_gap"] == pytest.approx(0.5)
 
 
 def test_controls_note_comes_from_the_fetched_data():
     from stages.controls import synthetic_note
+
     assert "spatial" in synthetic_note({"spatial": {"kind": "synthetic"}, "object": {"kind": "hub"}})
     assert "object" not in synthetic_note({"spatial": {"kind": "synthetic"}, "object": {"kind": "hub"}})
     assert synthetic_note({"spatial": {"kind": "hub"}}) == ""

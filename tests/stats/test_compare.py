@@ -1,4 +1,5 @@
 """verify --profile: a results log against the released cells, top-1s and stamps."""
+
 from __future__ import annotations
 
 from graftbench.stats import compare
@@ -10,9 +11,17 @@ def _rows(values, bump=None):
     rows = []
     for (b, s, e), c in compare.released_cells(values).items():
         mean = c["mean"] + (0.02 if bump and (b, s, e) in bump else 0.0)
-        for seed, k in zip((42, 43, 44), offsets[int(c["n"])]):
-            rows.append({"backbone": b, "suite": s, "encoder": e, "protocol": "P1", "seed": seed,
-                         "val_mse": mean + k * c["std"] / 2})
+        for seed, k in zip((42, 43, 44), offsets[int(c["n"])], strict=False):
+            rows.append(
+                {
+                    "backbone": b,
+                    "suite": s,
+                    "encoder": e,
+                    "protocol": "P1",
+                    "seed": seed,
+                    "val_mse": mean + k * c["std"] / 2,
+                }
+            )
     return rows
 
 
@@ -25,15 +34,20 @@ def test_released_numbers_reproduce_themselves():
 
 def test_a_shifted_cell_leaves_the_band_and_a_new_top1_is_named():
     values = compare.released_values()
-    out = {r["id"]: r for r in compare.compare(_rows(values, bump={("pi05", "spatial", "dinov2_small")}), values, "paper")}
-    assert out["result:pi05.spatial.dinov2_small"]["status"] == "fail"     # +0.02 >> 2 x 0.0016
+    out = {
+        r["id"]: r for r in compare.compare(_rows(values, bump={("pi05", "spatial", "dinov2_small")}), values, "paper")
+    }
+    assert out["result:pi05.spatial.dinov2_small"]["status"] == "fail"  # +0.02 >> 2 x 0.0016
     assert out["top1:pi05.spatial"]["recomputed"] == "siglip_base"
     assert out["top1:pi05.spatial"]["status"] == "fail" and "not reproduced" in out["top1:pi05.spatial"]["note"]
     assert out["top1:smolvla.spatial"]["status"] == "pass"
 
 
 def test_stamp_checks_count_rows_from_other_freezes():
-    rows = [{"freeze_digest": "a", "commit": "c1", "describe": "v1"}, {"freeze_digest": "b", "commit": "c1", "describe": "v1"}]
+    rows = [
+        {"freeze_digest": "a", "commit": "c1", "describe": "v1"},
+        {"freeze_digest": "b", "commit": "c1", "describe": "v1"},
+    ]
     s = compare.stamp_checks(rows, "a")
     assert (s["rows"], s["freeze_ok"], s["commits"]) == (2, 1, 1)
     assert [r["status"] for r in compare.stamp_rows(rows, "a", "paper")] == ["fail", "pass"]
@@ -42,9 +56,15 @@ def test_stamp_checks_count_rows_from_other_freezes():
 def test_the_caller_says_where_the_rows_are_and_why_they_may_not_match():
     values = compare.released_values()
     out = compare.compare(_rows(values), values, "mine", source="results/mine/runs.jsonl", caveat="random weights")
-    assert all(r["note"].startswith("random weights, not expected to match") for r in out if r["id"].startswith("result:"))
+    assert all(
+        r["note"].startswith("random weights, not expected to match") for r in out if r["id"].startswith("result:")
+    )
     assert all(r["where"].startswith("results/mine/runs.jsonl") for r in out if r["id"].startswith("result:"))
-    assert all(r["note"] == "" for r in compare.compare(_rows(values), values, "mine", caveat="") if r["id"].startswith("result:"))
+    assert all(
+        r["note"] == ""
+        for r in compare.compare(_rows(values), values, "mine", caveat="")
+        if r["id"].startswith("result:")
+    )
 
 
 def test_random_weights_from_the_profile_values():

@@ -1,4 +1,5 @@
 """paper/released.yaml: every printed number, every derived claim recomputed."""
+
 from __future__ import annotations
 
 import json
@@ -13,16 +14,21 @@ from tests.conftest import ROOT
 
 # What the paper's own numbers do not support (reported by `graftbench verify`, not hidden):
 FINDINGS = {
-    "rank.spatial.perm_p_one_sided",            # 0.33 is the two-sided p; one-sided is 4/24 = 0.167
-    "text.object.fastvit_dinov2_swap",          # no FastViT/DINOv2 swap on object in the table
-    "text.gap.pi05.object.siglip_vs_dinov2",    # 1.7% printed, 0.93% from the table
+    "rank.spatial.perm_p_one_sided",  # 0.33 is the two-sided p; one-sided is 4/24 = 0.167
+    "text.object.fastvit_dinov2_swap",  # no FastViT/DINOv2 swap on object in the table
+    "text.gap.pi05.object.siglip_vs_dinov2",  # 1.7% printed, 0.93% from the table
     "text.gap.smolvla.object.siglip_vs_dinov2",  # 7.0% printed, 7.48% vs the better encoder
 }
 
 
 def test_cli_prints_the_full_claims_table_as_json():
-    proc = subprocess.run([sys.executable, "-m", "graftbench.cli", "verify", "--only", "claims", "--json"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "graftbench.cli", "verify", "--only", "claims", "--json"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
     rows = json.loads(proc.stdout)
     doc = yaml.safe_load((ROOT / "paper" / "released.yaml").read_text())
     assert len(rows) == len(doc["claims"]) >= 100
@@ -52,11 +58,14 @@ def _with(tmp_path, value_id, new):
     return path
 
 
-@pytest.mark.parametrize("value_id,new", [
-    ("sanity.pi05.spatial.shuffled_image", "0.03854"),
-    ("native.smolvla.object.native_mse", "0.0495"),
-    ("main.smolvla.spatial.fastvit_sa12.mean", "0.0999"),
-])
+@pytest.mark.parametrize(
+    "value_id,new",
+    [
+        ("sanity.pi05.spatial.shuffled_image", "0.03854"),
+        ("native.smolvla.object.native_mse", "0.0495"),
+        ("main.smolvla.spatial.fastvit_sa12.mean", "0.0999"),
+    ],
+)
 def test_altering_one_released_cell_fails_only_its_dependent_claims(tmp_path, value_id, new):
     base = {r.id: r.status for r in released.verify()}
     path = _with(tmp_path, value_id, new)
@@ -73,7 +82,9 @@ def test_rank_statistics_by_hand():
     assert released.spearman([1, 2, 3, 4], [2, 1, 3, 4]) == pytest.approx(0.8)
     assert released.kendall([1, 2, 3, 4], [2, 1, 3, 4]) == pytest.approx(4 / 6)
     assert released.perm_p_greater([1, 2, 3, 4], [1, 2, 3, 4]) == pytest.approx(1 / 24)
-    assert released.perm_p_greater([1, 2, 3, 4], [2, 1, 3, 4]) == pytest.approx(4 / 24)  # rho >= 0.8: identity + 3 adjacent swaps
+    assert released.perm_p_greater([1, 2, 3, 4], [2, 1, 3, 4]) == pytest.approx(
+        4 / 24
+    )  # rho >= 0.8: identity + 3 adjacent swaps
     assert released.binom_two_sided(11, 12) == pytest.approx(26 / 4096)
     assert released.spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1)
 
@@ -90,6 +101,7 @@ def test_claim_expressions_are_arithmetic_not_code():
     import pytest
 
     from graftbench.stats.released import arithmetic
+
     assert arithmetic("(2*3 + 2*2) * 2 * 2") == 40 and arithmetic("math.factorial(4)") == 24
     for bad in ("__import__('os').system('true')", "open('x')", "math.__dict__", "[1][0]", "lambda: 1", "2 ** 1000"):
         with pytest.raises(ValueError):

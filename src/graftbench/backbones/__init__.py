@@ -5,6 +5,7 @@ pre/post-processors. Adding a backbone: a folder with an `Adapter`, a policy sub
 function and its `LOCAL_VARIANTS` (the random-weight variants it generates), registered here;
 nothing else changes.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -30,5 +31,6 @@ def build(name: str, variant: str, graft, features, norm_stats=None, device: str
     """The policy with its graft. Random-weight variants are drawn from a fixed seed, so every
     cell of the study grafts onto the same frozen backbone (as with a released checkpoint)."""
     import torch
+
     torch.manual_seed(BACKBONE_INIT_SEED)
     return backbone_module(name).build(variant, graft, features, norm_stats, device)

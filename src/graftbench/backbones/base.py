@@ -16,12 +16,14 @@ The policy classes graft in `__init__` and record the `GraftSpec` in `graft.json
 checkpoint; `from_pretrained` re-applies it and loads strictly, so a grafted checkpoint can never
 silently come back with a random tower (lerobot's own loader is non-strict).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import torch
 from torch import nn
@@ -44,14 +46,14 @@ class GraftSpec:
     weights_sha256: str | None = None
     normalisation: str = "unified"
     lora_rank: int = 8
-    seed: int = 0            # initialises the trainable head (and LoRA); not the frozen weights
+    seed: int = 0  # initialises the trainable head (and LoRA); not the frozen weights
     input_size: int | None = None  # the candidate encoder's input side (None: the frame as served)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict | "GraftSpec") -> "GraftSpec":
+    def from_dict(cls, d: dict | GraftSpec) -> GraftSpec:
         return d if isinstance(d, GraftSpec) else cls(**d)
 
     @property
@@ -62,13 +64,14 @@ class GraftSpec:
 @dataclasses.dataclass
 class Adapter:
     """Backbone-specific facts the grafting machinery needs (see smolvla/ and pi05/)."""
+
     name: str
-    vision_owner: Callable[[nn.Module], nn.Module]            # policy -> module with embed_image
-    width: Callable[[nn.Module], int]                         # policy -> hidden size of image tokens
+    vision_owner: Callable[[nn.Module], nn.Module]  # policy -> module with embed_image
+    width: Callable[[nn.Module], int]  # policy -> hidden size of image tokens
     native_tokens: Callable[[nn.Module, torch.Tensor], torch.Tensor]  # owner, image -> (B, N, C) tower tokens
     native_channels: Callable[[nn.Module], int]
-    native_connector: Callable[[nn.Module], nn.Module]        # owner -> the native projection
-    drop_native: Callable[[nn.Module, bool], None]            # owner, keep_tower -> remove unused modules
+    native_connector: Callable[[nn.Module], nn.Module]  # owner -> the native projection
+    drop_native: Callable[[nn.Module, bool], None]  # owner, keep_tower -> remove unused modules
 
 
 _GRAFTED_CLASSES: dict[type, type] = {}
@@ -76,8 +79,10 @@ _GRAFTED_CLASSES: dict[type, type] = {}
 
 def _grafted_class(base: type) -> type:
     if base not in _GRAFTED_CLASSES:
+
         def embed_image(self, image: torch.Tensor) -> torch.Tensor:
             return self.grafted_vision(image)
+
         _GRAFTED_CLASSES[base] = type(f"Grafted{base.__name__}", (base,), {"embed_image": embed_image})
     return _GRAFTED_CLASSES[base]
 
@@ -97,8 +102,15 @@ def apply_graft(policy: nn.Module, adapter: Adapter, spec: GraftSpec) -> None:
         torch.manual_seed(spec.seed)
         if proto.lora:
             add_lora(encoder, spec.lora_rank)
-        iface = InterfaceSpec(encoder.channels, adapter.width(policy), spec.grid, proto.pool,
-                              spec.normalisation, proto.image_control, spec.input_size)
+        iface = InterfaceSpec(
+            encoder.channels,
+            adapter.width(policy),
+            spec.grid,
+            proto.pool,
+            spec.normalisation,
+            proto.image_control,
+            spec.input_size,
+        )
         _install(owner, GraftedVision(iface, encoder))
         adapter.drop_native(owner, False)
     set_trainable(policy, adapter, spec)
@@ -159,11 +171,14 @@ class GraftedPolicyMixin:
         """
         from lerobot.configs.policies import PreTrainedConfig
         from safetensors.torch import load_model
+
         path = Path(pretrained_name_or_path)
         graft_file = path / GRAFT_FILE
         if not graft_file.is_file():
-            raise FileNotFoundError(f"{graft_file}: not a graftbench checkpoint (no {GRAFT_FILE}); "
-                                    f"released base checkpoints are loaded with load_base_weights()")
+            raise FileNotFoundError(
+                f"{graft_file}: not a graftbench checkpoint (no {GRAFT_FILE}); "
+                f"released base checkpoints are loaded with load_base_weights()"
+            )
         config = config or PreTrainedConfig.from_pretrained(path)
         policy = cls(config, graft=json.loads(graft_file.read_text()), **kwargs)
         load_model(policy, str(path / "model.safetensors"), strict=True, device=str(config.device or "cpu"))
@@ -191,6 +206,7 @@ def load_base_weights(policy: nn.Module, state_dict: dict[str, torch.Tensor]) ->
 @dataclasses.dataclass
 class Built:
     """A grafted policy with the lerobot processors that feed it and read its output."""
+
     policy: nn.Module
     preprocessor: Any
     postprocessor: Any
@@ -206,6 +222,7 @@ def released_checkpoint(repo_or_dir: str):
     from huggingface_hub import hf_hub_download
     from lerobot.configs.policies import PreTrainedConfig
     from safetensors.torch import load_file
+
     config = PreTrainedConfig.from_pretrained(repo_or_dir)
     path = Path(repo_or_dir) / "model.safetensors"
     return config, load_file(path if path.is_file() else hf_hub_download(repo_or_dir, "model.safetensors"))

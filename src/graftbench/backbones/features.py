@@ -1,4 +1,5 @@
 """Dataset features and normalisation statistics in the form lerobot's policy configs and processors take."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -14,10 +15,11 @@ class Features:
     state_dim: int
     action_dim: int
     chunk: int
-    image_size: int = 224   # what the frame cache serves
+    image_size: int = 224  # what the frame cache serves
 
     def policy_features(self):
         from lerobot.configs import FeatureType, PolicyFeature
+
         inputs = {cam: PolicyFeature(FeatureType.VISUAL, (3, self.image_size, self.image_size)) for cam in self.cameras}
         inputs[keys.OBS_STATE] = PolicyFeature(FeatureType.STATE, (self.state_dim,))
         return inputs, {keys.ACTION: PolicyFeature(FeatureType.ACTION, (self.action_dim,))}
@@ -27,5 +29,8 @@ def norm_stats_tensors(norm_stats: dict | None) -> dict | None:
     """split-stage normalisation statistics JSON ({key: {mean: [...], ...}}) -> {key: {stat: tensor}}."""
     if norm_stats is None:
         return None
-    return {key: {k: torch.tensor(v, dtype=torch.float32) for k, v in s.items() if isinstance(v, list)}
-            for key, s in norm_stats.items() if isinstance(s, dict)}
+    return {
+        key: {k: torch.tensor(v, dtype=torch.float32) for k, v in s.items() if isinstance(v, list)}
+        for key, s in norm_stats.items()
+        if isinstance(s, dict)
+    }

@@ -4,6 +4,7 @@ Under $GRAFTBENCH_CACHE (default ~/.cache/graftbench); written to a temp folder 
 place, so concurrent processes never see a half-written one, and a saved checkpoint that names a
 folder can be reloaded by another process.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -11,8 +12,9 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 
 def cache_root() -> Path:

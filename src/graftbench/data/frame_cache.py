@@ -12,6 +12,7 @@ Frames are in the dataset's global `index` order, so a window start is a row num
 `WindowDataset` serves (observation at t, T-step action chunk from t) in the same dict format
 as LeRobotDataset with delta_timestamps, so lerobot's policy processors take it unchanged.
 """
+
 from __future__ import annotations
 
 import json
@@ -29,6 +30,7 @@ def resize_uint8(images: np.ndarray, size: int) -> np.ndarray:
     """(B, H, W, 3) uint8 -> (B, size, size, 3) uint8 with the unified bilinear rule."""
     import torch
     import torch.nn.functional as F
+
     x = torch.from_numpy(images).permute(0, 3, 1, 2).float()
     if x.shape[-2:] != (size, size):
         x = F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
@@ -48,14 +50,19 @@ def build(dataset_root: Path, repo_id: str, cameras: list[str], size: int, out: 
     for cam in cameras:
         arr = np.lib.format.open_memmap(out / f"{cam}.npy", mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
         batches = lerobot_io.iter_images(dataset_root, cam)
-        for idx, imgs in (progress(batches, f"decode {cam}") if progress else batches):
+        for idx, imgs in progress(batches, f"decode {cam}") if progress else batches:
             arr[idx] = resize_uint8(imgs, size)
         arr.flush()
         del arr
     eps = lerobot_io.episodes(dataset_root, repo_id)
     (out / "episodes.json").write_text(json.dumps(eps))
-    meta = {"frames": n, "cameras": list(cameras), "size": size, "resize": RESIZE_RULE,
-            "tasks": {str(k): v for k, v in lerobot_io.tasks(dataset_root).items()}}
+    meta = {
+        "frames": n,
+        "cameras": list(cameras),
+        "size": size,
+        "resize": RESIZE_RULE,
+        "tasks": {str(k): v for k, v in lerobot_io.tasks(dataset_root).items()},
+    }
     (out / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True))
     return meta
 
@@ -86,18 +93,22 @@ class WindowDataset:
 
     def __getitem__(self, i: int) -> dict:
         import torch
+
         c = self.cache
         t = int(self.starts[i])
         ep = c.episodes[int(c.episode_index[t])]
         idx, pad = chunk_indices(t, ep["to"], self.chunk)
-        item = {cam: torch.from_numpy(np.array(arr[t])).permute(2, 0, 1).float().div_(255)
-                for cam, arr in c.images.items()}
-        item.update({
-            keys.OBS_STATE: torch.from_numpy(c.state[t].copy()),
-            keys.ACTION: torch.from_numpy(c.action[idx]),
-            keys.ACTION_IS_PAD: torch.from_numpy(pad),
-            keys.EPISODE_INDEX: torch.tensor(ep[keys.EPISODE_INDEX]),
-            keys.INDEX: torch.tensor(t),
-            keys.TASK: c.tasks[int(c.task_index[t])],
-        })
+        item = {
+            cam: torch.from_numpy(np.array(arr[t])).permute(2, 0, 1).float().div_(255) for cam, arr in c.images.items()
+        }
+        item.update(
+            {
+                keys.OBS_STATE: torch.from_numpy(c.state[t].copy()),
+                keys.ACTION: torch.from_numpy(c.action[idx]),
+                keys.ACTION_IS_PAD: torch.from_numpy(pad),
+                keys.EPISODE_INDEX: torch.tensor(ep[keys.EPISODE_INDEX]),
+                keys.INDEX: torch.tensor(t),
+                keys.TASK: c.tasks[int(c.task_index[t])],
+            }
+        )
         return item

@@ -3,6 +3,7 @@
 A manifest is the ground truth a fetched or generated copy must match exactly: a changed, missing
 or extra file is an error that names the file and both digests, and nothing is cached.
 """
+
 from __future__ import annotations
 
 import json
@@ -45,7 +46,8 @@ def load_manifest(path: Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise DataIntegrityError(
-            f"{path}: dataset manifest missing; write it from a trusted copy with `graftbench hash-data DIR --out {path}`")
+            f"{path}: dataset manifest missing; write it from a trusted copy with `graftbench hash-data DIR --out {path}`"
+        )
     doc = json.loads(path.read_text())
     if "files" not in doc or not isinstance(doc["files"], dict):
         raise DataIntegrityError(f"{path}: field 'files' missing or not a mapping (path -> size, sha256)")
@@ -65,8 +67,11 @@ def verify_against(root: Path, manifest_path: Path) -> dict:
             raise DataIntegrityError(
                 f"{root}/{rel}: sha256 {have['sha256']} ({have['size']} B) != expected {want['sha256']} "
                 f"({want['size']} B) in {manifest_path}; the copy is corrupt or a different revision "
-                f"(if the generator changed on purpose, rewrite the manifest with `graftbench hash-data`)")
+                f"(if the generator changed on purpose, rewrite the manifest with `graftbench hash-data`)"
+            )
     extra = sorted(set(actual) - set(expected))
     if extra:
-        raise DataIntegrityError(f"{root}/{extra[0]}: not listed in {manifest_path} (+{len(extra) - 1} more extra files)")
+        raise DataIntegrityError(
+            f"{root}/{extra[0]}: not listed in {manifest_path} (+{len(extra) - 1} more extra files)"
+        )
     return doc

@@ -4,18 +4,19 @@ The same strings as `lerobot.utils.constants` (OBS_STATE, OBS_IMAGES, ACTION) an
 LeRobotDataset v3.0 column names; kept here so that the data modules need not import lerobot
 (tests/data/test_keys.py checks that they agree with it).
 """
+
 from __future__ import annotations
 
 OBS_STATE = "observation.state"
-OBS_IMAGES = "observation.images"          # prefix of every camera key
+OBS_IMAGES = "observation.images"  # prefix of every camera key
 ACTION = "action"
-ACTION_IS_PAD = f"{ACTION}_is_pad"         # lerobot's delta_timestamps padding mask
+ACTION_IS_PAD = f"{ACTION}_is_pad"  # lerobot's delta_timestamps padding mask
 TASK = "task"
 
 # LeRobotDataset columns of every frame
-INDEX = "index"                            # the global frame index
+INDEX = "index"  # the global frame index
 EPISODE_INDEX = "episode_index"
-FRAME_INDEX = "frame_index"                # the frame's position in its episode
+FRAME_INDEX = "frame_index"  # the frame's position in its episode
 TASK_INDEX = "task_index"
 TIMESTAMP = "timestamp"
 

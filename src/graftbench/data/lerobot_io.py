@@ -5,6 +5,7 @@ lerobot's item access decodes every image of every row it touches (a 50-step act
 columns and the PNG bytes are read here directly with pyarrow; `LeRobotDatasetMetadata` still
 provides the episode table and features, so lerobot remains the authority on the format.
 """
+
 from __future__ import annotations
 
 import io
@@ -17,8 +18,15 @@ import numpy as np
 from ..engine.errors import ConfigError, GraftbenchError
 from . import keys
 
-LOW_DIM = (keys.OBS_STATE, keys.ACTION, keys.EPISODE_INDEX, keys.FRAME_INDEX, keys.INDEX, keys.TASK_INDEX,
-           keys.TIMESTAMP)
+LOW_DIM = (
+    keys.OBS_STATE,
+    keys.ACTION,
+    keys.EPISODE_INDEX,
+    keys.FRAME_INDEX,
+    keys.INDEX,
+    keys.TASK_INDEX,
+    keys.TIMESTAMP,
+)
 CODEBASE = "v3.0"
 
 
@@ -35,7 +43,8 @@ def info(root: Path) -> dict:
     if version != CODEBASE:
         raise DatasetFormatError(
             f"{path}: codebase_version {version!r}, but lerobot 0.6 reads {CODEBASE}; convert the copy with "
-            f"`python -m lerobot.scripts.convert_dataset_v21_to_v30 --repo-id=<repo> --root=<dir>`")
+            f"`python -m lerobot.scripts.convert_dataset_v21_to_v30 --repo-id=<repo> --root=<dir>`"
+        )
     return doc
 
 
@@ -45,32 +54,43 @@ def check_features(root: Path, expected: dict, profile_path, field: str) -> dict
     feats = doc["features"]
     for cam in expected["cameras"]:
         if cam not in feats:
-            raise ConfigError(profile_path, f"{field}.cameras",
-                              f"dataset {root} has no feature '{cam}' (it has {sorted(feats)})",
-                              "use the dataset's camera keys, or fetch the right dataset")
+            raise ConfigError(
+                profile_path,
+                f"{field}.cameras",
+                f"dataset {root} has no feature '{cam}' (it has {sorted(feats)})",
+                "use the dataset's camera keys, or fetch the right dataset",
+            )
         if feats[cam]["dtype"] not in ("image", "video"):
-            raise ConfigError(profile_path, f"{field}.cameras", f"'{cam}' in {root} is {feats[cam]['dtype']}, not an image")
+            raise ConfigError(
+                profile_path, f"{field}.cameras", f"'{cam}' in {root} is {feats[cam]['dtype']}, not an image"
+            )
     for key, dim_field in ((keys.OBS_STATE, "state_dim"), (keys.ACTION, "action_dim")):
         if key not in feats:
             raise ConfigError(profile_path, field, f"dataset {root} has no feature '{key}'")
         dim = int(np.prod(feats[key]["shape"]))
         if dim != expected[dim_field]:
-            raise ConfigError(profile_path, f"{field}.{dim_field}",
-                              f"profile says {expected[dim_field]} but {root} has {key} of dimension {dim}",
-                              "fix the profile or fetch the dataset it describes")
+            raise ConfigError(
+                profile_path,
+                f"{field}.{dim_field}",
+                f"profile says {expected[dim_field]} but {root} has {key} of dimension {dim}",
+                "fix the profile or fetch the dataset it describes",
+            )
     if int(doc["fps"]) != int(expected["fps"]):
-        raise ConfigError(profile_path, f"{field}.fps", f"profile says {expected['fps']} but {root} records at {doc['fps']}")
+        raise ConfigError(
+            profile_path, f"{field}.fps", f"profile says {expected['fps']} but {root} records at {doc['fps']}"
+        )
     return doc
 
 
 def episodes(root: Path, repo_id: str) -> list[dict]:
     """[{episode_index, from, to, length}] from lerobot's own episode table."""
     from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
     logging.getLogger("lerobot").setLevel(logging.ERROR)
     meta = LeRobotDatasetMetadata(repo_id, root=root)
     eps = meta.episodes
     out = []
-    for e, a, b in zip(eps[keys.EPISODE_INDEX], eps["dataset_from_index"], eps["dataset_to_index"]):
+    for e, a, b in zip(eps[keys.EPISODE_INDEX], eps["dataset_from_index"], eps["dataset_to_index"], strict=False):
         out.append({keys.EPISODE_INDEX: int(e), "from": int(a), "to": int(b), "length": int(b) - int(a)})
     return sorted(out, key=lambda r: r[keys.EPISODE_INDEX])
 
@@ -84,6 +104,7 @@ def _data_files(root: Path) -> list[Path]:
 
 def _to_numpy(col) -> np.ndarray:
     import pyarrow as pa
+
     col = col.combine_chunks()
     if pa.types.is_fixed_size_list(col.type):
         return col.flatten().to_numpy().reshape(len(col), col.type.list_size)
@@ -93,6 +114,7 @@ def _to_numpy(col) -> np.ndarray:
 def read_columns(root: Path, columns: tuple[str, ...] = LOW_DIM) -> dict[str, np.ndarray]:
     """Low-dimensional columns of every frame, ordered by the global `index`."""
     import pyarrow.parquet as pq
+
     parts: dict[str, list] = {c: [] for c in columns}
     for f in _data_files(root):
         try:
@@ -110,6 +132,7 @@ def iter_images(root: Path, camera: str, batch: int = 256):
     """Yield (global indices, uint8 HWC images) for one camera, decoded from the parquet PNG bytes."""
     import pyarrow.parquet as pq
     from PIL import Image
+
     for f in _data_files(root):
         pf = pq.ParquetFile(f)
         for rb in pf.iter_batches(batch_size=batch, columns=[camera, keys.INDEX]):
@@ -121,9 +144,10 @@ def iter_images(root: Path, camera: str, batch: int = 256):
 
 def tasks(root: Path) -> dict[int, str]:
     import pyarrow.parquet as pq
+
     path = Path(root) / "meta" / "tasks.parquet"
     table = pq.read_table(path).to_pandas()
     if keys.TASK_INDEX in table.columns:
         names = table.index if keys.TASK not in table.columns else table[keys.TASK]
-        return {int(i): str(t) for i, t in zip(table[keys.TASK_INDEX], names)}
+        return {int(i): str(t) for i, t in zip(table[keys.TASK_INDEX], names, strict=False)}
     raise DatasetFormatError(f"{path}: no task_index column")

@@ -8,6 +8,7 @@ Window rules (a window is the frame an observation is taken at, plus the T actio
 The profile picks the rule; the split stage records the counts per suite and partition so the
 paper profile can be compared with the paper's 24,913 / 6,457.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -56,8 +57,15 @@ def norm_stats(values: np.ndarray, episode_of_frame: np.ndarray) -> dict:
     anything; that value is kept alongside as `q01_lerobot_rule`/`q99_lerobot_rule` for comparison.
     """
     v = values.astype(np.float64)
-    out = {"mean": v.mean(0), "std": v.std(0), "min": v.min(0), "max": v.max(0),
-           "q01": np.quantile(v, 0.01, axis=0), "q99": np.quantile(v, 0.99, axis=0), "count": [len(v)]}
+    out = {
+        "mean": v.mean(0),
+        "std": v.std(0),
+        "min": v.min(0),
+        "max": v.max(0),
+        "q01": np.quantile(v, 0.01, axis=0),
+        "q99": np.quantile(v, 0.99, axis=0),
+        "count": [len(v)],
+    }
     eps, counts = np.unique(episode_of_frame, return_counts=True)
     per_ep = {q: np.stack([np.quantile(v[episode_of_frame == e], q, axis=0) for e in eps]) for q in (0.01, 0.99)}
     w = counts[:, None] / counts.sum()

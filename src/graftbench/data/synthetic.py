@@ -23,6 +23,7 @@ because lerobot's writer serialises set-ordered dicts (hash-seed dependent) and 
 random fingerprint; the child pins PYTHONHASHSEED=0 and the fingerprint RNG and writes to a
 relative root, so the bytes are reproducible and can be checked against data_hashes/.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,18 +42,27 @@ CAMERAS = keys.LIBERO_CAMERAS
 COLOURS = {"red": (220, 40, 40), "green": (40, 200, 60), "blue": (50, 70, 230), "yellow": (230, 210, 40)}
 OBJECT_CLASSES = ("red", "green", "blue", "yellow")
 REACH_GAIN = 3.0
-TASKS = {"synthetic_spatial": "pick up the red block and place it in the tray",
-         "synthetic_object": "pick up the block and place it in the tray"}
+TASKS = {
+    "synthetic_spatial": "pick up the red block and place it in the tray",
+    "synthetic_object": "pick up the block and place it in the tray",
+}
 
 
 def features(image_size: int) -> dict:
     img = {"dtype": "image", "shape": (image_size, image_size, 3), "names": ["height", "width", "channel"]}
     return {
-        CAMERAS[0]: img, CAMERAS[1]: dict(img),
-        keys.OBS_STATE: {"dtype": "float32", "shape": (STATE_DIM,),
-                         "names": ["eef_x", "eef_y", "eef_z", "rx", "ry", "rz", "gripper_l", "gripper_r"]},
-        keys.ACTION: {"dtype": "float32", "shape": (ACTION_DIM,),
-                      "names": ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]},
+        CAMERAS[0]: img,
+        CAMERAS[1]: dict(img),
+        keys.OBS_STATE: {
+            "dtype": "float32",
+            "shape": (STATE_DIM,),
+            "names": ["eef_x", "eef_y", "eef_z", "rx", "ry", "rz", "gripper_l", "gripper_r"],
+        },
+        keys.ACTION: {
+            "dtype": "float32",
+            "shape": (ACTION_DIM,),
+            "names": ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"],
+        },
     }
 
 
@@ -64,7 +74,7 @@ def _background(size: int) -> np.ndarray:
 
 def _draw(img: np.ndarray, centre_px: tuple[int, int], half: int, colour) -> None:
     cy, cx = centre_px
-    img[max(cy - half, 0):cy + half, max(cx - half, 0):cx + half] = colour
+    img[max(cy - half, 0) : cy + half, max(cx - half, 0) : cx + half] = colour
 
 
 def _to_px(xy: np.ndarray, size: int) -> tuple[int, int]:
@@ -89,10 +99,12 @@ def _wrist_view(img: np.ndarray, ee_px: tuple[int, int]) -> np.ndarray:
 
 def _phase_dims(phase: np.ndarray, offset: float) -> dict[str, np.ndarray]:
     """Height, rotation and gripper follow the episode phase: predictable without the image."""
-    return {"z": 0.3 * np.cos(np.pi * phase),
-            "dz": -0.3 * np.pi * np.sin(np.pi * phase),
-            "rot": 0.1 * np.stack([np.sin(2 * np.pi * phase + offset + k) for k in range(3)], -1),
-            "grip": np.where(phase < 0.6, -1.0, 1.0)}
+    return {
+        "z": 0.3 * np.cos(np.pi * phase),
+        "dz": -0.3 * np.pi * np.sin(np.pi * phase),
+        "rot": 0.1 * np.stack([np.sin(2 * np.pi * phase + offset + k) for k in range(3)], -1),
+        "grip": np.where(phase < 0.6, -1.0, 1.0),
+    }
 
 
 def _assemble(dxy: np.ndarray, ee: np.ndarray, p: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -114,13 +126,18 @@ def episode_spatial(rng, length: int, size: int) -> dict:
     action, state = _assemble(REACH_GAIN * (target - ee), ee, _phase_dims(phase, rng.uniform(0, np.pi)))
     scene = _background(size)
     half = max(size // 16, 2)
-    for xy, colour in zip(objs, ("red", "green", "blue")):
+    for xy, colour in zip(objs, ("red", "green", "blue"), strict=False):
         _draw(scene, _to_px(xy, size), half, COLOURS[colour])
     main = scene.astype(np.uint8)
     images = [main] * length
     wrist = [_wrist_view(main, _to_px(ee[t], size)) for t in range(length)]
-    return {"main": images, "wrist": wrist, "state": state, "action": action,
-            "truth": {"target_xy": target.tolist(), "objects_xy": objs.tolist()}}
+    return {
+        "main": images,
+        "wrist": wrist,
+        "state": state,
+        "action": action,
+        "truth": {"target_xy": target.tolist(), "objects_xy": objs.tolist()},
+    }
 
 
 def episode_object(rng, length: int, size: int) -> dict:
@@ -137,45 +154,78 @@ def episode_object(rng, length: int, size: int) -> dict:
     _draw(scene, _to_px(pos, size), max(size // 5, 3), COLOURS[OBJECT_CLASSES[k]])
     main = scene.astype(np.uint8)
     wrist = [_wrist_view(main, _to_px(np.clip(ee[t], -1, 1), size)) for t in range(length)]
-    return {"main": [main] * length, "wrist": wrist, "state": state, "action": action,
-            "truth": {"object_class": OBJECT_CLASSES[k], "object_xy": pos.tolist()}}
+    return {
+        "main": [main] * length,
+        "wrist": wrist,
+        "state": state,
+        "action": action,
+        "truth": {"object_class": OBJECT_CLASSES[k], "object_xy": pos.tolist()},
+    }
 
 
 GENERATORS = {"synthetic_spatial": episode_spatial, "synthetic_object": episode_object}
 
 
-def generate(name: str, root: str, episodes: int, length_range: tuple[int, int], image_size: int,
-             seed: int) -> list[dict]:
+def generate(
+    name: str, root: str, episodes: int, length_range: tuple[int, int], image_size: int, seed: int
+) -> list[dict]:
     """Write the suite with LeRobotDataset.create at `root` (relative: see the module docstring)."""
     import datasets.fingerprint
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     datasets.fingerprint.fingerprint_rng.seed(seed)
     rng = np.random.default_rng(seed)
-    ds = LeRobotDataset.create(repo_id=f"local/{name}", root=root, fps=FPS, features=features(image_size),
-                               robot_type="panda", use_videos=False, image_writer_threads=0)
+    ds = LeRobotDataset.create(
+        repo_id=f"local/{name}",
+        root=root,
+        fps=FPS,
+        features=features(image_size),
+        robot_type="panda",
+        use_videos=False,
+        image_writer_threads=0,
+    )
     truths = []
     for ep in range(episodes):
         length = int(rng.integers(length_range[0], length_range[1] + 1))
         e = GENERATORS[name](rng, length, image_size)
         for t in range(length):
-            ds.add_frame({CAMERAS[0]: e["main"][t], CAMERAS[1]: e["wrist"][t],
-                          keys.OBS_STATE: e["state"][t].astype(np.float32),
-                          keys.ACTION: e["action"][t].astype(np.float32), keys.TASK: TASKS[name]})
+            ds.add_frame(
+                {
+                    CAMERAS[0]: e["main"][t],
+                    CAMERAS[1]: e["wrist"][t],
+                    keys.OBS_STATE: e["state"][t].astype(np.float32),
+                    keys.ACTION: e["action"][t].astype(np.float32),
+                    keys.TASK: TASKS[name],
+                }
+            )
         ds.save_episode()
         truths.append({keys.EPISODE_INDEX: ep, "length": length, **e["truth"]})
     ds.finalize()
     return truths
 
 
-def generate_in_subprocess(name: str, parent: Path, episodes: int, length_range: tuple[int, int],
-                           image_size: int, seed: int) -> list[dict]:
+def generate_in_subprocess(
+    name: str, parent: Path, episodes: int, length_range: tuple[int, int], image_size: int, seed: int
+) -> list[dict]:
     """Generate `parent/name` in a child with a pinned hash seed; returns the per-episode truth."""
     parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONHASHSEED="0", HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1")
-    cmd = [sys.executable, "-m", "graftbench.data.synthetic", name, name, "--episodes", str(episodes),
-           "--length", str(length_range[0]), str(length_range[1]), "--image-size", str(image_size),
-           "--seed", str(seed)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "graftbench.data.synthetic",
+        name,
+        name,
+        "--episodes",
+        str(episodes),
+        "--length",
+        str(length_range[0]),
+        str(length_range[1]),
+        "--image-size",
+        str(image_size),
+        "--seed",
+        str(seed),
+    ]
     proc = subprocess.run(cmd, cwd=parent, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"generating {name} failed:\n{proc.stderr[-3000:]}")
@@ -192,6 +242,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, required=True)
     a = ap.parse_args()
     import logging
+
     logging.disable(logging.WARNING)
     truths = generate(a.name, a.root, a.episodes, tuple(a.length), a.image_size, a.seed)
     print(json.dumps(truths))

@@ -17,6 +17,7 @@ and exploratory flag) and every file matches the sha256 its manifest records; an
 refused with the differences named. Upstream digests may differ (features computed in bf16 on a
 GPU are not the CPU's bytes); what follows an imported node is labelled `from_release`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -52,8 +53,12 @@ def export(ws, out: Path) -> dict:
     entries = ws.plan(stages)
     stale = [e.node.label for e in entries if e.node.stage.name in stages and e.state != "fresh"]
     if stale:
-        raise ConfigError(str(out), stale[0], f"{len(stale)} release node(s) are not fresh",
-                          f"run `graftbench run {' '.join(stages)} --profile {ws.profile.name}` first")
+        raise ConfigError(
+            str(out),
+            stale[0],
+            f"{len(stale)} release node(s) are not fresh",
+            f"run `graftbench run {' '.join(stages)} --profile {ws.profile.name}` first",
+        )
     for e in entries:
         if e.state == "fresh":
             done[e.node.label] = ws.store.manifest(e.key)
@@ -65,8 +70,13 @@ def export(ws, out: Path) -> dict:
         folder = _node_dir(out, e.node.stage.name, e.node.cell_id)
         shutil.copytree(ws.store.out_dir(manifest.key), folder)
         write_text_atomic(folder / "manifest.json", manifest.to_json())
-        nodes[e.node.label] = {"stage": e.node.stage.name, "cell_id": e.node.cell_id, "key": manifest.key,
-                               "folder": folder.relative_to(out).as_posix(), "outputs": manifest.outputs}
+        nodes[e.node.label] = {
+            "stage": e.node.stage.name,
+            "cell_id": e.node.cell_id,
+            "key": manifest.key,
+            "folder": folder.relative_to(out).as_posix(),
+            "outputs": manifest.outputs,
+        }
     rows = []
     for dest, path in _collected(ws):
         target = out / "results" / dest
@@ -77,18 +87,23 @@ def export(ws, out: Path) -> dict:
     for rel in inputs:
         (out / "inputs" / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(ws.root / rel, out / "inputs" / rel)
-    envs = sorted({json.dumps(m.environment, sort_keys=True) for m in done.values()
-                   if m.stage in stages})
-    index = {"format": FORMAT, "profile": ws.profile.name, "freeze_digest": ws.freeze_digest, "stages": stages,
-             "environments": [json.loads(e) for e in envs], "nodes": nodes,
-             "inputs": {rel: sha256_file(ws.root / rel) for rel in inputs}}
+    envs = sorted({json.dumps(m.environment, sort_keys=True) for m in done.values() if m.stage in stages})
+    index = {
+        "format": FORMAT,
+        "profile": ws.profile.name,
+        "freeze_digest": ws.freeze_digest,
+        "stages": stages,
+        "environments": [json.loads(e) for e in envs],
+        "nodes": nodes,
+        "inputs": {rel: sha256_file(ws.root / rel) for rel in inputs},
+    }
     write_json_atomic(out / INDEX, index)
     card = release.get("card")
     if card:
         from .config import _import_object
+
         fn = _import_object(card, [ws.root / "src", ws.root], ws.pipeline.path, "release.card")
-        write_text_atomic(out / "README.md", fn(rows=rows, profile=ws.profile.data, freeze=ws.freeze.data,
-                                                index=index))
+        write_text_atomic(out / "README.md", fn(rows=rows, profile=ws.profile.data, freeze=ws.freeze.data, index=index))
     return index
 
 
@@ -102,6 +117,7 @@ def _collected(ws):
 
 def _glob(root: Path, patterns) -> list[str]:
     from .hashing import glob_files
+
     return [p.relative_to(root).as_posix() for p in glob_files(root, patterns)]
 
 
@@ -115,11 +131,14 @@ class Bundle:
         root = Path(root)
         path = root / INDEX
         if not path.is_file():
-            raise ConfigError(str(root), "", f"not a graftbench bundle (no {INDEX})",
-                              "give a folder written by `graftbench export`")
+            raise ConfigError(
+                str(root), "", f"not a graftbench bundle (no {INDEX})", "give a folder written by `graftbench export`"
+            )
         index = json.loads(path.read_text())
         if index.get("format") != FORMAT:
-            raise ConfigError(str(path), "format", f"bundle format {index.get('format')}, this graftbench reads {FORMAT}")
+            raise ConfigError(
+                str(path), "format", f"bundle format {index.get('format')}, this graftbench reads {FORMAT}"
+            )
         return cls(root, index)
 
     @property
@@ -135,26 +154,42 @@ class Bundle:
             return None
         folder = self.root / item["folder"]
         theirs = Manifest.from_json((folder / "manifest.json").read_text(), folder / "manifest.json")
-        changes = diff_components({k: theirs.components.get(k) for k in MATCHED},
-                                  {k: entry.components.get(k) for k in MATCHED})
+        changes = diff_components(
+            {k: theirs.components.get(k) for k in MATCHED}, {k: entry.components.get(k) for k in MATCHED}
+        )
         if changes:
             said = "; ".join(f"{c['kind']} {c['name']}: bundle {c['old']!r}, here {c['new']!r}" for c in changes[:3])
-            raise ConfigError(str(self.root), label, f"the bundle's node was made differently ({said}"
-                              f"{'; ...' if len(changes) > 3 else ''})",
-                              "use a bundle exported from this profile and code, or run without --heads")
+            raise ConfigError(
+                str(self.root),
+                label,
+                f"the bundle's node was made differently ({said}" f"{'; ...' if len(changes) > 3 else ''})",
+                "use a bundle exported from this profile and code, or run without --heads",
+            )
         actual = tree_digests(folder)
         actual.pop("manifest.json", None)
         if actual != theirs.outputs:
             bad = sorted(p for p in set(actual) | set(theirs.outputs) if actual.get(p) != theirs.outputs.get(p))
-            raise ConfigError(str(folder), bad[0], f"sha256 {actual.get(bad[0])} differs from the manifest's "
-                              f"{theirs.outputs.get(bad[0])}", "re-download the bundle")
+            raise ConfigError(
+                str(folder),
+                bad[0],
+                f"sha256 {actual.get(bad[0])} differs from the manifest's " f"{theirs.outputs.get(bad[0])}",
+                "re-download the bundle",
+            )
         work = ws.store.new_workdir(entry.key)
         for rel in theirs.outputs:
             (work / "out" / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(folder / rel, work / "out" / rel)
         manifest = dataclasses.replace(
-            theirs, key=entry.key, components=entry.components, profile=ws.profile.name,
-            execution={"imported_from": str(self.root), "bundle_key": theirs.key, "released_execution": theirs.execution,
-                       "notes": theirs.execution.get("notes", {})})
+            theirs,
+            key=entry.key,
+            components=entry.components,
+            profile=ws.profile.name,
+            execution={
+                "imported_from": str(self.root),
+                "bundle_key": theirs.key,
+                "released_execution": theirs.execution,
+                "notes": theirs.execution.get("notes", {}),
+            },
+        )
         with ws.store.lock(entry.key):
             return ws.store.publish(entry.key, work, manifest)

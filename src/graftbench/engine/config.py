@@ -2,6 +2,7 @@
 
 Every problem is a ConfigError naming the file and the field, raised before anything runs.
 """
+
 from __future__ import annotations
 
 import copy
@@ -17,35 +18,35 @@ import yaml
 from .errors import ConfigError
 
 STAGE_FIELDS = {
-    "entry": str,          # "package.module:function", called with a StageContext
+    "entry": str,  # "package.module:function", called with a StageContext
     "description": str,
-    "needs": list,         # upstream stage names
-    "params": list,        # dotted profile keys; "{axis}" is replaced by the cell's value
-    "files": list,         # globs (repo-relative) whose contents the stage depends on
-    "outputs": list,       # files the stage must write into its output folder
-    "matrix": str,         # name of a cell list under the profile's `matrix:`
-    "publish": list,       # outputs copied to results/<profile>/ after each run
-    "collect": list,       # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
-    "planned": bool,       # declared but not implemented yet: the run stops before it
+    "needs": list,  # upstream stage names
+    "params": list,  # dotted profile keys; "{axis}" is replaced by the cell's value
+    "files": list,  # globs (repo-relative) whose contents the stage depends on
+    "outputs": list,  # files the stage must write into its output folder
+    "matrix": str,  # name of a cell list under the profile's `matrix:`
+    "publish": list,  # outputs copied to results/<profile>/ after each run
+    "collect": list,  # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
+    "planned": bool,  # declared but not implemented yet: the run stops before it
 }
 PIPELINE_FIELDS = {
     "version": int,
     "stages": dict,
-    "settings": dict,          # dotted profile key -> {may_change_bits: bool}: recorded, never in a key
-    "stamp_libraries": list,   # distributions whose versions every manifest records
-    "profile_schema": str,     # "package.module:Class", the typed dataclass every profile must match
-    "release": dict,           # stages: what `export` bundles and `run --heads` takes; card: module:function
+    "settings": dict,  # dotted profile key -> {may_change_bits: bool}: recorded, never in a key
+    "stamp_libraries": list,  # distributions whose versions every manifest records
+    "profile_schema": str,  # "package.module:Class", the typed dataclass every profile must match
+    "release": dict,  # stages: what `export` bundles and `run --heads` takes; card: module:function
 }
 PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
 FREEZE_FIELDS = {
-    "study": dict,             # the study's own vocabulary: passed to the stages, not read by the engine
-    "axes": dict,              # axis -> pre-registered values, in cell-id order
-    "registered_by": str,      # the axis whose value (a key of `protocols`) restricts the others
-    "default": dict,           # the registering axis' value of a cell that names none
-    "protocols": dict,         # value of the registering axis -> {axis: allowed values}
-    "additions": list,         # values registered after the freeze, for the cells matching `where`
+    "study": dict,  # the study's own vocabulary: passed to the stages, not read by the engine
+    "axes": dict,  # axis -> pre-registered values, in cell-id order
+    "registered_by": str,  # the axis whose value (a key of `protocols`) restricts the others
+    "default": dict,  # the registering axis' value of a cell that names none
+    "protocols": dict,  # value of the registering axis -> {axis: allowed values}
+    "additions": list,  # values registered after the freeze, for the cells matching `where`
     "protocol_constants": dict,
-    "bindings": dict,          # constant -> the profile key it fixes
+    "bindings": dict,  # constant -> the profile key it fixes
 }
 _PLACEHOLDER = re.compile(r"\{(\w+)\}")
 
@@ -80,8 +81,9 @@ def get_path(data: dict, dotted: str, file: Path | str = "", field: str = "") ->
         if not isinstance(node, dict) or part not in node:
             have = sorted(node) if isinstance(node, dict) else []
             prefix = ".".join(dotted.split(".")[:i]) or "top level"
-            raise ConfigError(file, field or dotted, f"missing key '{dotted}' (under {prefix}: {have})",
-                              f"add '{dotted}' to {file}")
+            raise ConfigError(
+                file, field or dotted, f"missing key '{dotted}' (under {prefix}: {have})", f"add '{dotted}' to {file}"
+            )
         node = node[part]
     return node
 
@@ -196,9 +198,14 @@ def load_pipeline(path: Path) -> Pipeline:
             if up not in stages:
                 raise ConfigError(path, f"stages.{name}.needs", f"unknown stage '{up}'", f"stages are {sorted(stages)}")
     _reject_cycles(path, stages)
-    return Pipeline(path=path, stages=stages, settings=settings,
-                    stamp_libraries=tuple(data.get("stamp_libraries") or ()),
-                    profile_schema=data.get("profile_schema"), release=data.get("release") or {})
+    return Pipeline(
+        path=path,
+        stages=stages,
+        settings=settings,
+        stamp_libraries=tuple(data.get("stamp_libraries") or ()),
+        profile_schema=data.get("profile_schema"),
+        release=data.get("release") or {},
+    )
 
 
 def _reject_cycles(path: Path, stages: dict[str, StageSpec]) -> None:
@@ -208,9 +215,13 @@ def _reject_cycles(path: Path, stages: dict[str, StageSpec]) -> None:
         if state.get(name) == 2:
             return
         if state.get(name) == 1:
-            cycle = stack[stack.index(name):] + [name]
-            raise ConfigError(path, f"stages.{name}.needs", "dependency cycle " + " -> ".join(cycle),
-                              "remove one of these 'needs' entries")
+            cycle = stack[stack.index(name) :] + [name]
+            raise ConfigError(
+                path,
+                f"stages.{name}.needs",
+                "dependency cycle " + " -> ".join(cycle),
+                "remove one of these 'needs' entries",
+            )
         state[name] = 1
         for up in stages[name].needs:
             visit(up, stack + [name])
@@ -239,18 +250,24 @@ def apply_overrides(data: dict, overrides: list[tuple[str, Any]] | None) -> dict
         parts = dotted.split(".")
         for i, part in enumerate(parts[:-1]):
             if not isinstance(node.get(part), dict):
-                raise ConfigError("--set", dotted, f"'{'.'.join(parts[:i + 1])}' is not a mapping of the profile",
-                                  "give the dotted key of a profile value, e.g. --set train.steps=500")
+                raise ConfigError(
+                    "--set",
+                    dotted,
+                    f"'{'.'.join(parts[:i + 1])}' is not a mapping of the profile",
+                    "give the dotted key of a profile value, e.g. --set train.steps=500",
+                )
             node = node[part]
         node[parts[-1]] = value
     return data
 
 
-def load_profile(path: Path, pipeline: Pipeline, overrides: list[tuple[str, Any]] | None = None,
-                 roots: list[Path] | None = None) -> Profile:
+def load_profile(
+    path: Path, pipeline: Pipeline, overrides: list[tuple[str, Any]] | None = None, roots: list[Path] | None = None
+) -> Profile:
     data = apply_overrides(_load_yaml(path), overrides)
     if pipeline.profile_schema:
         from .schema import validate
+
         try:
             validate(data, _import_object(pipeline.profile_schema, roots or [], pipeline.path, "profile_schema"), path)
         except ConfigError as exc:
@@ -264,8 +281,12 @@ def load_profile(path: Path, pipeline: Pipeline, overrides: list[tuple[str, Any]
     read = {p.split(".", 1)[0] for st in pipeline.stages.values() for p in st.params}
     for key in data:
         if key not in PROFILE_ENGINE_KEYS and key not in read:
-            raise ConfigError(path, key, "unknown key: no stage in pipeline.yaml reads it",
-                              f"remove it, or add it to a stage's params; read keys are {sorted(read)}")
+            raise ConfigError(
+                path,
+                key,
+                "unknown key: no stage in pipeline.yaml reads it",
+                f"remove it, or add it to a stage's params; read keys are {sorted(read)}",
+            )
     for name, st in pipeline.stages.items():
         for p in st.params:
             if not _PLACEHOLDER.search(p):
@@ -296,6 +317,7 @@ def _import_object(entry: str, roots: list[Path], file: Path, field: str):
 class Freeze:
     """The pre-registration, read generically: axes and their values, the registering axis (whose
     value restricts the others), its default, and values added after the freeze for some cells."""
+
     path: Path
     data: dict
 
@@ -320,8 +342,9 @@ class Freeze:
         restriction = (self.data["protocols"].get(value) or {}).get(axis)
         allowed = list(self.data["axes"][axis] if restriction is None else restriction)
         for add in self.data.get("additions") or []:
-            if add["axis"] == axis and all(cell.get(a, self.data["default"].get(a)) in vals
-                                           for a, vals in add.get("where", {}).items()):
+            if add["axis"] == axis and all(
+                cell.get(a, self.data["default"].get(a)) in vals for a, vals in add.get("where", {}).items()
+            ):
                 allowed += [v for v in add["values"] if v not in allowed]
         return allowed
 
@@ -366,8 +389,9 @@ def load_freeze(path: Path) -> Freeze:
             raise ConfigError(path, where, "needs axis (one of axes) and values (a list)")
         for a in add.get("where", {}):
             if a not in order or order.index(a) >= order.index(add["axis"]):
-                raise ConfigError(path, f"{where}.where.{a}", f"must be an axis that comes before '{add['axis']}'",
-                                  f"order: {order}")
+                raise ConfigError(
+                    path, f"{where}.where.{a}", f"must be an axis that comes before '{add['axis']}'", f"order: {order}"
+                )
     return Freeze(path=path, data=data)
 
 
@@ -384,23 +408,49 @@ def check_bindings(freeze: Freeze, profile: Profile) -> list[dict]:
         actual = profile.get(profile_key, f"{profile_key} (bound to freeze constant {const})")
         if actual == frozen:
             continue
-        overridden = [k for k in profile.overrides if k == profile_key or profile_key.startswith(k + ".")
-                      or k.startswith(profile_key + ".")]
+        overridden = [
+            k
+            for k in profile.overrides
+            if k == profile_key or profile_key.startswith(k + ".") or k.startswith(profile_key + ".")
+        ]
         if const not in overrides and overridden:
             # an undeclared deviation given on the command line: allowed, labelled exploratory
-            deviations.append({"constant": const, "frozen": frozen, "profile": actual, "profile_key": profile_key,
-                               "reason": f"--set {overridden[0]} (undeclared)", "exploratory": True})
+            deviations.append(
+                {
+                    "constant": const,
+                    "frozen": frozen,
+                    "profile": actual,
+                    "profile_key": profile_key,
+                    "reason": f"--set {overridden[0]} (undeclared)",
+                    "exploratory": True,
+                }
+            )
             continue
         if const not in overrides:
-            raise ConfigError(profile.path, profile_key,
-                              f"{actual!r} differs from the frozen {const}={frozen!r} in {freeze.path.name}",
-                              f"use the frozen value, or declare 'freeze_overrides: {{{const}: <reason>}}'")
-        deviations.append({"constant": const, "frozen": frozen, "profile": actual, "profile_key": profile_key,
-                           "reason": overrides[const], "exploratory": False})
+            raise ConfigError(
+                profile.path,
+                profile_key,
+                f"{actual!r} differs from the frozen {const}={frozen!r} in {freeze.path.name}",
+                f"use the frozen value, or declare 'freeze_overrides: {{{const}: <reason>}}'",
+            )
+        deviations.append(
+            {
+                "constant": const,
+                "frozen": frozen,
+                "profile": actual,
+                "profile_key": profile_key,
+                "reason": overrides[const],
+                "exploratory": False,
+            }
+        )
     for const in overrides:
         if const not in (freeze.data.get("bindings") or {}):
-            raise ConfigError(profile.path, f"freeze_overrides.{const}", "not a bound freeze constant",
-                              f"bound constants: {sorted(freeze.data.get('bindings') or {})}")
+            raise ConfigError(
+                profile.path,
+                f"freeze_overrides.{const}",
+                "not a bound freeze constant",
+                f"bound constants: {sorted(freeze.data.get('bindings') or {})}",
+            )
     return deviations
 
 

@@ -6,6 +6,7 @@ the two executions ran under. Profiles: per node, the resolved params that diffe
 cells only one of them has. Results logs: per cell, the delta of every numeric field (the CLI
 adds the released tolerance). DVC's `params diff` / `metrics diff` are the model.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,12 @@ def manifests_of(store_root: Path, profile: str) -> dict[str, Manifest]:
     """{node label: manifest} of every node the profile has published in a store."""
     refs = Path(store_root) / "refs" / profile
     if not refs.is_dir():
-        raise ConfigError(str(store_root), "", f"no artifacts of profile '{profile}' in this store",
-                          "give a store that ran this profile (--profile P)")
+        raise ConfigError(
+            str(store_root),
+            "",
+            f"no artifacts of profile '{profile}' in this store",
+            "give a store that ran this profile (--profile P)",
+        )
     out = {}
     for ref in sorted(refs.glob("*/*.json")):
         key = json.loads(ref.read_text())["key"]
@@ -66,11 +71,19 @@ def diff_stores(store_a: Path, store_b: Path, profile: str) -> list[dict]:
             continue
         ma, mb = a[label], b[label]
         changes = [] if ma.key == mb.key else diff_components(ma.components, mb.components)
-        changes += [{"kind": "library", "name": name, "old": old, "new": new}
-                    for name, old, new in diff_values(ma.environment, mb.environment)]
+        changes += [
+            {"kind": "library", "name": name, "old": old, "new": new}
+            for name, old, new in diff_values(ma.environment, mb.environment)
+        ]
         if ma.outputs != mb.outputs and ma.key == mb.key:
-            changes.append({"kind": "outputs", "name": "same key, different output bytes",
-                            "old": sorted(ma.outputs), "new": sorted(mb.outputs)})
+            changes.append(
+                {
+                    "kind": "outputs",
+                    "name": "same key, different output bytes",
+                    "old": sorted(ma.outputs),
+                    "new": sorted(mb.outputs),
+                }
+            )
         rows.append({"node": label, "same_key": ma.key == mb.key, "changes": changes})
     return rows
 
@@ -102,20 +115,24 @@ def read_rows(path: Path) -> list[dict]:
 
 def diff_results(rows_a: list[dict], rows_b: list[dict], axes: list[str]) -> list[dict]:
     """Per cell (its values on `axes`), every numeric field whose value differs: a, b, b - a."""
+
     def cid(row):
         return ",".join(f"{a}={row[a]}" for a in axes if a in row)
+
     a, b = {cid(r): r for r in rows_a}, {cid(r): r for r in rows_b}
     out = []
     for cell in sorted(set(a) | set(b)):
         if cell not in a or cell not in b:
             out.append({"cell": cell, "only_in": "A" if cell in a else "B", "metrics": {}})
             continue
-        metrics = {k: {"a": a[cell][k], "b": b[cell][k], "delta": b[cell][k] - a[cell][k]}
-                   for k in sorted(set(a[cell]) & set(b[cell]))
-                   if _number(a[cell][k]) and _number(b[cell][k]) and a[cell][k] != b[cell][k]}
+        metrics = {
+            k: {"a": a[cell][k], "b": b[cell][k], "delta": b[cell][k] - a[cell][k]}
+            for k in sorted(set(a[cell]) & set(b[cell]))
+            if _number(a[cell][k]) and _number(b[cell][k]) and a[cell][k] != b[cell][k]
+        }
         out.append({"cell": cell, "metrics": metrics})
     return out
 
 
 def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    return isinstance(v, int | float) and not isinstance(v, bool)

@@ -6,11 +6,13 @@ Exit codes: 1 a stage failed or a check did not pass, 2 bad input (a file, field
 value), 3 a matrix cell outside freeze.yaml, 4 the store cannot be used (unreadable format, disk
 full, permissions), 130 interrupted (Ctrl-C).
 """
+
 from __future__ import annotations
 
 
 class GraftbenchError(Exception):
     """Base class: the CLI prints these as one line and exits with `exit_code`."""
+
     exit_code = 1
 
     def __reduce__(self):  # survive the trip back from a worker process (local workers, SLURM)
@@ -19,6 +21,7 @@ class GraftbenchError(Exception):
 
 class ConfigError(GraftbenchError):
     """Bad input: a file, a field of it, a flag or a value."""
+
     exit_code = 2
 
     def __init__(self, file: str, field: str, problem: str, fix: str = ""):
@@ -37,11 +40,13 @@ class StageFailed(GraftbenchError):
 
 class FreezeViolation(GraftbenchError):
     """A matrix cell outside the pre-registered freeze list, run without --exploratory."""
+
     exit_code = 3
 
 
 class StoreError(GraftbenchError):
     """The artifact store cannot be used: another manifest format, a full disk, no permission."""
+
     exit_code = 4
 
     def __init__(self, where: str, problem: str, fix: str = ""):
@@ -51,10 +56,13 @@ class StoreError(GraftbenchError):
 
 class Interrupted(GraftbenchError):
     """Ctrl-C (or SIGTERM) while a node was running: nothing of that node was published."""
+
     exit_code = 130
 
     def __init__(self, node: str, detail: str = ""):
         self.node = node
         self._args = (node, detail)
-        super().__init__(f"interrupted during {node}: nothing of it was published{detail}; "
-                         f"`graftbench run` again resumes (a train cell from its last checkpoint)")
+        super().__init__(
+            f"interrupted during {node}: nothing of it was published{detail}; "
+            f"`graftbench run` again resumes (a train cell from its last checkpoint)"
+        )

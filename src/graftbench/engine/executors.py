@@ -3,6 +3,7 @@
 Both call the same `Workspace.execute`, which takes the node's lock in the shared store and
 publishes atomically, so a SLURM job and a local run can never corrupt each other's results.
 """
+
 from __future__ import annotations
 
 import sys
@@ -21,8 +22,16 @@ def make_executor(name: str, ws, job, workers: int | None = None):
 
 
 def job_args(ws, entry, force: bool) -> tuple:
-    return (str(ws.root), str(ws.profile_path), str(ws.store.root), ws.exploratory, ws.overrides,
-            entry.node.label, entry.key, force)
+    return (
+        str(ws.root),
+        str(ws.profile_path),
+        str(ws.store.root),
+        ws.exploratory,
+        ws.overrides,
+        entry.node.label,
+        entry.key,
+        force,
+    )
 
 
 class LocalExecutor:
@@ -65,6 +74,7 @@ class LocalExecutor:
     def _parallel(self, todo, force, out, progress):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
+
         ctx = mp.get_context("spawn")  # no forked torch state, same as a fresh SLURM job
         slots = ctx.Queue()
         for i in range(self.workers):
@@ -74,7 +84,7 @@ class LocalExecutor:
         pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,))
         futures = {pool.submit(self.job, *job_args(ws, entry, force)): i for i, entry in enumerate(todo)}
         order = list(futures)
-        progress.started([todo[futures[f]].node.label for f in order[:self.workers]])
+        progress.started([todo[futures[f]].node.label for f in order[: self.workers]])
         try:
             for future in as_completed(futures):
                 i = futures[future]
@@ -86,22 +96,24 @@ class LocalExecutor:
                     print(f"!! {todo[i].node.label}: {exc}", file=out)
                     results[i] = (None, str(exc))
                 progress.finished(todo[i].node.label, failed=results[i][1] is not None)
-                progress.started([todo[futures[f]].node.label for f in order if not f.done()][:self.workers])
+                progress.started([todo[futures[f]].node.label for f in order if not f.done()][: self.workers])
         except KeyboardInterrupt:
             running = [todo[i].node.label for f, i in futures.items() if not f.done()]
             pool.shutdown(wait=False, cancel_futures=True)
-            raise Interrupted(", ".join(running[:self.workers]) or "a parallel wave") from None
+            raise Interrupted(", ".join(running[: self.workers]) or "a parallel wave") from None
         pool.shutdown(wait=True)
         return results
 
 
 def _visible_gpus() -> list[str]:
     import os
+
     env = os.environ.get("CUDA_VISIBLE_DEVICES")
     if env is not None:
         return [d for d in env.split(",") if d.strip()]
     try:
         import torch
+
         return [str(i) for i in range(torch.cuda.device_count())]
     except Exception:
         return []
@@ -110,6 +122,7 @@ def _visible_gpus() -> list[str]:
 def _claim_device(slots) -> None:
     """Worker initialiser: pin this process to one GPU (or none) before torch touches CUDA."""
     import os
+
     device = slots.get()
     if device is not None:
         os.environ["CUDA_VISIBLE_DEVICES"] = device
@@ -128,19 +141,27 @@ class SlurmExecutor:
 
     def __init__(self, ws, job):
         import submitit  # noqa: F401  (fail early with a clear import error)
+
         self.ws, self.job = ws, job
         self.settings = dict(ws.profile.data.get("executor", {}).get("slurm", {}) or {})
 
     def _executor(self):
         import submitit
+
         folder = self.ws.store.root / "slurm" / "%j"
         ex = submitit.AutoExecutor(folder=str(folder), cluster="slurm")
         s = self.settings
-        params = {"timeout_min": int(s.get("timeout_min", 60)), "slurm_partition": s.get("partition"),
-                  "mem_gb": s.get("mem_gb"), "cpus_per_task": s.get("cpus_per_task"),
-                  "gpus_per_node": s.get("gpus_per_node"), "slurm_array_parallelism": s.get("array_parallelism")}
-        ex.update_parameters(name=f"graftbench-{self.ws.profile.name}",
-                             **{k: v for k, v in params.items() if v is not None})
+        params = {
+            "timeout_min": int(s.get("timeout_min", 60)),
+            "slurm_partition": s.get("partition"),
+            "mem_gb": s.get("mem_gb"),
+            "cpus_per_task": s.get("cpus_per_task"),
+            "gpus_per_node": s.get("gpus_per_node"),
+            "slurm_array_parallelism": s.get("array_parallelism"),
+        }
+        ex.update_parameters(
+            name=f"graftbench-{self.ws.profile.name}", **{k: v for k, v in params.items() if v is not None}
+        )
         return ex
 
     def run_nodes(self, todo, done, force=False, out=None, progress=None):
@@ -156,8 +177,12 @@ class SlurmExecutor:
             with ex.batch():
                 for i in pending:
                     jobs.append((i, ex.submit(self.job, *job_args(self.ws, todo[i], force))))
-            print(f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
-                  f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}", file=out, flush=True)
+            print(
+                f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
+                f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}",
+                file=out,
+                flush=True,
+            )
             failed = []
             progress.started([todo[i].node.label for i, _ in jobs])
             for i, job in jobs:
@@ -177,6 +202,7 @@ class SlurmExecutor:
 
 class _NoProgress:
     """Stands in when the caller shows no progress line."""
+
     workers = 1
 
     def started(self, labels) -> None:

@@ -1,4 +1,5 @@
 """Digests: canonical JSON, files (memoised by path/size/mtime/inode), and a stage's own source code."""
+
 from __future__ import annotations
 
 import ast
@@ -7,8 +8,9 @@ import json
 import sqlite3
 import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 CHUNK = 1 << 20
 
@@ -48,8 +50,9 @@ class HashMemo:
         for attempt in range(100):
             try:
                 self._db.execute("PRAGMA journal_mode=WAL")
-                self._db.execute("CREATE TABLE IF NOT EXISTS memo "
-                                 "(path TEXT PRIMARY KEY, size INT, mtime INT, ino INT, sha TEXT)")
+                self._db.execute(
+                    "CREATE TABLE IF NOT EXISTS memo " "(path TEXT PRIMARY KEY, size INT, mtime INT, ino INT, sha TEXT)"
+                )
                 break
             except sqlite3.OperationalError:
                 if attempt == 99:
@@ -66,8 +69,10 @@ class HashMemo:
             return row[3]
         sha = sha256_file(path)
         with self._lock:
-            self._db.execute("INSERT OR REPLACE INTO memo VALUES (?,?,?,?,?)",
-                             (str(path), st.st_size, st.st_mtime_ns, st.st_ino, sha))
+            self._db.execute(
+                "INSERT OR REPLACE INTO memo VALUES (?,?,?,?,?)",
+                (str(path), st.st_size, st.st_mtime_ns, st.st_ino, sha),
+            )
         return sha
 
     def remember(self, path: Path, sha: str) -> None:
@@ -75,8 +80,10 @@ class HashMemo:
         path = Path(path).resolve()
         st = path.stat()
         with self._lock:
-            self._db.execute("INSERT OR REPLACE INTO memo VALUES (?,?,?,?,?)",
-                             (str(path), st.st_size, st.st_mtime_ns, st.st_ino, sha))
+            self._db.execute(
+                "INSERT OR REPLACE INTO memo VALUES (?,?,?,?,?)",
+                (str(path), st.st_size, st.st_mtime_ns, st.st_ino, sha),
+            )
 
     def close(self) -> None:
         self._db.close()
@@ -162,10 +169,14 @@ def module_closure(module: str, roots: list[Path]) -> dict[str, Path]:
 
 def _strip_docstrings(tree: ast.AST) -> ast.AST:
     for node in ast.walk(tree):
-        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
             body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
-                    and isinstance(body[0].value.value, str):
+            if (
+                body
+                and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)
+            ):
                 node.body = body[1:] or [ast.Pass()]
     return tree
 

@@ -7,6 +7,7 @@ order, so a value added after the freeze for some cells only (the robustness see
 there. Values a block names explicitly are checked against the freeze list; a cell outside it is
 refused unless the run is ``--exploratory``.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -43,8 +44,9 @@ def check_only(only: dict[str, set[str]], cells: list[dict]) -> None:
             raise ConfigError("--only", axis, "no matrix cell has this axis", f"axes are {axes}")
         unknown = sorted(values - set(present))
         if unknown:
-            raise ConfigError("--only", f"{axis}={unknown[0]}", "no matrix cell has this value",
-                              f"values of {axis}: {present}")
+            raise ConfigError(
+                "--only", f"{axis}={unknown[0]}", "no matrix cell has this value", f"values of {axis}: {present}"
+            )
 
 
 def matches(cell: dict | None, only: dict[str, set[str]]) -> bool:
@@ -55,8 +57,9 @@ def matches(cell: dict | None, only: dict[str, set[str]]) -> bool:
     return all(str(cell[k]) in vals for k, vals in only.items() if k in cell)
 
 
-def expand(blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str,
-           exploratory: bool) -> list[tuple[dict, bool]]:
+def expand(
+    blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str, exploratory: bool
+) -> list[tuple[dict, bool]]:
     """[(cell, is_exploratory)] in block order, duplicates removed."""
     cells: list[tuple[dict, bool]] = []
     seen: set[str] = set()
@@ -79,7 +82,8 @@ def expand(blocks: list[dict], freeze: Freeze, profile_path, matrix_name: str,
     if refused:
         raise FreezeViolation(
             f"{len(refused)} cell(s) of {profile_path}: matrix.{matrix_name} are outside freeze.yaml; "
-            f"first: {refused[0]}. Run with --exploratory to run them labelled as exploratory.")
+            f"first: {refused[0]}. Run with --exploratory to run them labelled as exploratory."
+        )
     return cells
 
 
@@ -87,17 +91,21 @@ def _product(explicit: dict[str, list], freeze: Freeze, where: str, path) -> lis
     reg = freeze.registered_by
     if reg not in explicit:
         keys = list(explicit)
-        return [dict(zip(keys, vals)) for vals in itertools.product(*(explicit[k] for k in keys))]
+        return [dict(zip(keys, vals, strict=False)) for vals in itertools.product(*(explicit[k] for k in keys))]
     other = sorted(k for k in explicit if k not in freeze.axes)
     for value in explicit[reg]:
         if value not in freeze.data["protocols"]:
-            raise ConfigError(path, f"{where}.{reg}", f"unknown {reg} '{value}'",
-                              f"pre-registered: {sorted(freeze.data['protocols'])}")
+            raise ConfigError(
+                path,
+                f"{where}.{reg}",
+                f"unknown {reg} '{value}'",
+                f"pre-registered: {sorted(freeze.data['protocols'])}",
+            )
     partial = [{reg: value} for value in explicit[reg]]
     for axis in freeze.data["axes"]:  # fill axis by axis: an addition may depend on earlier axes
         partial = [{**c, axis: v} for c in partial for v in (explicit.get(axis) or freeze.allowed(c, axis))]
     out = []
     for c in partial:
         for extra in itertools.product(*(explicit[k] for k in other)):
-            out.append({**{a: c[a] for a in freeze.axes}, **dict(zip(other, extra))})
+            out.append({**{a: c[a] for a in freeze.axes}, **dict(zip(other, extra, strict=False))})
     return out

@@ -6,6 +6,7 @@ is expected to take what it took then; otherwise the median of its stage's recor
 stage never run here counts `DEFAULT_S`. On a terminal the line is rewritten in place; in a log
 (CI, SLURM) it is printed once per finished node. `quiet` prints nothing.
 """
+
 from __future__ import annotations
 
 import statistics
@@ -15,15 +16,33 @@ import time
 DEFAULT_S = 30.0
 
 
+class Discard:
+    """A text stream that drops what is written to it (quiet mode)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+
 def _fmt(seconds: float) -> str:
     seconds = max(0, int(round(seconds)))
-    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else \
-        f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
+    return (
+        f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+        if seconds >= 3600
+        else f"{seconds // 60}m{seconds % 60:02d}s"
+        if seconds >= 60
+        else f"{seconds}s"
+    )
 
 
 class Progress:
     def __init__(self, estimates: dict[str, float], workers: int = 1, out=None, quiet: bool = False):
-        self.estimates = dict(estimates)          # node label -> expected seconds, for nodes to compute
+        self.estimates = dict(estimates)  # node label -> expected seconds, for nodes to compute
         self.workers = max(1, workers)
         self.out = out or sys.stderr
         self.quiet = quiet
@@ -55,8 +74,10 @@ class Progress:
 
     def line(self) -> str:
         running = ", ".join(self.running[:2]) + (f" +{len(self.running) - 2}" if len(self.running) > 2 else "")
-        return (f"[{len(self.done)}/{self.total} nodes] {_fmt(time.monotonic() - self.t0)} elapsed, "
-                f"~{_fmt(self.left_s())} left" + (f" | running {running}" if running else ""))
+        return (
+            f"[{len(self.done)}/{self.total} nodes] {_fmt(time.monotonic() - self.t0)} elapsed, "
+            f"~{_fmt(self.left_s())} left" + (f" | running {running}" if running else "")
+        )
 
     def _show(self, final: bool = False) -> None:
         if self.quiet or not self.total:

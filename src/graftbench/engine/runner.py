@@ -15,6 +15,7 @@ Plan, then run (DVC's model): `assess` is the one check of a node against the st
 stale and why, missing, corrupt); `plan` (for `status`) and `run` (and its `--dry-run`) both call
 it, stage by stage, since a node's key depends on what its upstream nodes produced.
 """
+
 from __future__ import annotations
 
 import copy
@@ -29,20 +30,31 @@ import sys
 import time
 import traceback
 from collections.abc import Iterable
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from ..atomic import write_json_atomic, write_text_atomic
 from . import matrix as mx
-from .config import (ConfigError, Freeze, Pipeline, Profile, StageSpec, check_bindings, fill, load_freeze,
-                     load_pipeline, load_profile, placeholders)
 from .bundle import Bundle
+from .config import (
+    ConfigError,
+    Freeze,
+    Pipeline,
+    Profile,
+    StageSpec,
+    check_bindings,
+    fill,
+    load_freeze,
+    load_pipeline,
+    load_profile,
+    placeholders,
+)
 from .context import StageContext, Upstream
 from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .executors import make_executor
 from .hashing import code_digests, glob_files, sha256_json
-from .progress import Progress
+from .progress import Discard, Progress
 from .stamp import environment_digest, environment_stamp, git_stamp, host_stamp
 from .store import Manifest, Store, _store_error, manifest_inputs_digest
 
@@ -64,6 +76,7 @@ class Node:
 @dataclasses.dataclass
 class PlanEntry:
     """One node's standing against the store: what `status` prints and `run` acts on."""
+
     node: Node
     state: str
     reason: str = ""
@@ -77,8 +90,12 @@ def find_root(start: Path | None = None) -> Path:
     for d in [here, *here.parents]:
         if (d / "pipeline.yaml").is_file():
             return d
-    raise ConfigError(str(here), "", "no pipeline.yaml here or in any parent folder",
-                      "run graftbench inside the repository, or pass --root")
+    raise ConfigError(
+        str(here),
+        "",
+        "no pipeline.yaml here or in any parent folder",
+        "run graftbench inside the repository, or pass --root",
+    )
 
 
 def resolve_profile_path(root: Path, profile: str) -> Path:
@@ -98,17 +115,25 @@ def resolve_profile_path(root: Path, profile: str) -> Path:
 class Workspace:
     """The loaded pipeline, profile and freeze list of one repository, and its artifact store."""
 
-    def __init__(self, root: Path, profile: str = "smoke", store_root: Path | None = None,
-                 exploratory: bool = False, results_root: Path | None = None,
-                 overrides: list[tuple[str, Any]] | None = None, quiet: bool = False):
+    def __init__(
+        self,
+        root: Path,
+        profile: str = "smoke",
+        store_root: Path | None = None,
+        exploratory: bool = False,
+        results_root: Path | None = None,
+        overrides: list[tuple[str, Any]] | None = None,
+        quiet: bool = False,
+    ):
         self.root = Path(root).resolve()
         self.quiet = quiet or bool(os.environ.get("GRAFTBENCH_QUIET"))  # workers inherit it
         self.pipeline: Pipeline = load_pipeline(self.root / "pipeline.yaml")
         self.freeze: Freeze = load_freeze(self.root / "freeze.yaml")
         self.profile_path = resolve_profile_path(self.root, profile)
         self.overrides = list(overrides or [])
-        self.profile: Profile = load_profile(self.profile_path, self.pipeline, self.overrides,
-                                             roots=[self.root / "src", self.root])
+        self.profile: Profile = load_profile(
+            self.profile_path, self.pipeline, self.overrides, roots=[self.root / "src", self.root]
+        )
         self.deviations = check_bindings(self.freeze, self.profile)
         # profile keys overridden on the command line against a frozen constant: what reads them is exploratory
         self.exploratory_keys = [d["profile_key"] for d in self.deviations if d.get("exploratory")]
@@ -131,8 +156,11 @@ class Workspace:
         if spec.matrix is None:
             for p in spec.params:
                 if placeholders(p):
-                    raise ConfigError(self.pipeline.path, f"stages.{spec.name}.params",
-                                      f"'{p}' uses a cell placeholder but the stage has no matrix")
+                    raise ConfigError(
+                        self.pipeline.path,
+                        f"stages.{spec.name}.params",
+                        f"'{p}' uses a cell placeholder but the stage has no matrix",
+                    )
             return [Node(spec)]
         blocks = self.profile.get(f"matrix.{spec.matrix}")
         cells = mx.expand(blocks, self.freeze, self.profile_path, spec.matrix, self.exploratory)
@@ -140,8 +168,11 @@ class Workspace:
             for p in spec.params:
                 missing = [a for a in placeholders(p) if a not in cell]
                 if missing:
-                    raise ConfigError(self.pipeline.path, f"stages.{spec.name}.params",
-                                      f"'{p}' needs axis {missing[0]} but cell {self.cell_id(cell)} has none")
+                    raise ConfigError(
+                        self.pipeline.path,
+                        f"stages.{spec.name}.params",
+                        f"'{p}' needs axis {missing[0]} but cell {self.cell_id(cell)} has none",
+                    )
         return [Node(spec, cell, self.cell_id(cell), expl) for cell, expl in cells]
 
     def cell_id(self, cell: dict) -> str:
@@ -161,16 +192,20 @@ class Workspace:
         ups = self.nodes[up]
         if node.cell is None:
             return ups
-        return [u for u in ups if u.cell is None or
-                all(u.cell[a] == node.cell[a] for a in set(u.cell) & set(node.cell))]
+        return [
+            u for u in ups if u.cell is None or all(u.cell[a] == node.cell[a] for a in set(u.cell) & set(node.cell))
+        ]
 
     def code(self, spec: StageSpec) -> dict:
         if spec.name not in self._code:
             roots = [self.root / "src", self.root]
             self._code[spec.name] = code_digests(spec.module, roots)
             if not self._code[spec.name]:
-                raise ConfigError(self.pipeline.path, f"stages.{spec.name}.entry",
-                                  f"module '{spec.module}' not found under src/ or the repository root")
+                raise ConfigError(
+                    self.pipeline.path,
+                    f"stages.{spec.name}.entry",
+                    f"module '{spec.module}' not found under src/ or the repository root",
+                )
         return self._code[spec.name]
 
     # ---- keys --------------------------------------------------------------------------------
@@ -190,7 +225,7 @@ class Workspace:
                 if setting == declared:
                     settings[setting] = keyed.pop(declared)
                 elif setting.startswith(declared + "."):
-                    parent, *rest = setting[len(declared) + 1:].split(".")
+                    parent, *rest = setting[len(declared) + 1 :].split(".")
                     holder = keyed[declared]
                     for part in [parent, *rest][:-1]:
                         holder = holder.get(part) if isinstance(holder, dict) else None
@@ -218,11 +253,20 @@ class Workspace:
         params, settings = self._split_settings(self.resolved_params(node))
         if any(k == e or k.startswith(e + ".") or e.startswith(k + ".") for k in params for e in self.exploratory_keys):
             exploratory = True
-        files = {f.relative_to(self.root).as_posix(): self.store.memo.digest(f)
-                 for f in glob_files(self.root, node.stage.files)}
-        comps = {"stage": node.stage.name, "cell": node.cell, "params": params, "files": files,
-                 "code": self.code(node.stage), "inputs": inputs, "freeze": self.freeze_digest,
-                 "exploratory": exploratory}
+        files = {
+            f.relative_to(self.root).as_posix(): self.store.memo.digest(f)
+            for f in glob_files(self.root, node.stage.files)
+        }
+        comps = {
+            "stage": node.stage.name,
+            "cell": node.cell,
+            "params": params,
+            "files": files,
+            "code": self.code(node.stage),
+            "inputs": inputs,
+            "freeze": self.freeze_digest,
+            "exploratory": exploratory,
+        }
         if from_release:  # downstream of a node taken from a release bundle: its own artifact
             comps["from_release"] = True
         return comps, "", settings
@@ -273,15 +317,24 @@ class Workspace:
         return done
 
     # ---- running -----------------------------------------------------------------------------
-    def run(self, stages: list[str] | None = None, force: bool = False, only: str | None = None,
-            dry_run: bool = False, executor: str = "local", workers: int | None = None,
-            out=None, heads: Path | None = None) -> RunReport:
+    def run(
+        self,
+        stages: list[str] | None = None,
+        force: bool = False,
+        only: str | None = None,
+        dry_run: bool = False,
+        executor: str = "local",
+        workers: int | None = None,
+        out=None,
+        heads: Path | None = None,
+    ) -> RunReport:
         out = out or sys.stderr
         started = time.time()
         for name in stages or []:
             if name not in self.pipeline.stages:
-                raise ConfigError(self.pipeline.path, f"stages.{name}", "no such stage",
-                                  f"stages are {list(self.pipeline.stages)}")
+                raise ConfigError(
+                    self.pipeline.path, f"stages.{name}", "no such stage", f"stages are {list(self.pipeline.stages)}"
+                )
         self.store.clean_tmp()
         only_sel = mx.parse_only(only)
         mx.check_only(only_sel, [n.cell for ns in self.nodes.values() for n in ns if n.cell])
@@ -295,8 +348,10 @@ class Workspace:
         for name in names:
             spec = self.pipeline.stages[name]
             if spec.planned:
-                print(f"-- {name}: declared in pipeline.yaml but not implemented yet (planned); "
-                      f"the DAG stops here", file=out)
+                print(
+                    f"-- {name}: declared in pipeline.yaml but not implemented yet (planned); " f"the DAG stops here",
+                    file=out,
+                )
                 report.planned.append(name)
                 break
             todo: list[PlanEntry] = []
@@ -326,14 +381,17 @@ class Workspace:
                         continue
                 if dry_run:
                     done.pop(node.label, None)
-                    print(f"would run {node.label}  [{entry.key[:12]}]"
-                          f"{'  (' + entry.reason + ')' if entry.reason else ''}", file=out)
+                    print(
+                        f"would run {node.label}  [{entry.key[:12]}]"
+                        f"{'  (' + entry.reason + ')' if entry.reason else ''}",
+                        file=out,
+                    )
                     report.would_run.append(node.label)
                     continue
                 todo.append(entry)
             if todo:
                 results = runner.run_nodes(todo, done, force=name in forced, out=out, progress=progress)
-                for entry, (manifest, error) in zip(todo, results):
+                for entry, (manifest, error) in zip(todo, results, strict=False):
                     if error is None:
                         done[entry.node.label] = manifest
                         self._after(entry.node, entry.key)
@@ -376,16 +434,37 @@ class Workspace:
     def _write_run_record(self, report: RunReport, done: dict[str, Manifest], started: float) -> None:
         """runs/<profile>/<time>-<pid>.json: what one `graftbench run` did to each node it
         considered (computed, cached, failed, skipped), for `graftbench trace`."""
-        outcome = {**dict.fromkeys(report.reused, "cached"), **dict.fromkeys(report.imported, "imported"),
-                   **dict.fromkeys(report.ran, "computed"),
-                   **dict.fromkeys(report.skipped, "skipped"), **dict.fromkeys(report.failed, "failed")}
-        nodes = [{"node": n.label, "stage": n.stage.name, "cell_id": n.cell_id, "outcome": outcome[n.label],
-                  "key": done[n.label].key if n.label in done else None, "error": report.failed.get(n.label)}
-                 for ns in self.nodes.values() for n in ns if n.label in outcome]
+        outcome = {
+            **dict.fromkeys(report.reused, "cached"),
+            **dict.fromkeys(report.imported, "imported"),
+            **dict.fromkeys(report.ran, "computed"),
+            **dict.fromkeys(report.skipped, "skipped"),
+            **dict.fromkeys(report.failed, "failed"),
+        }
+        nodes = [
+            {
+                "node": n.label,
+                "stage": n.stage.name,
+                "cell_id": n.cell_id,
+                "outcome": outcome[n.label],
+                "key": done[n.label].key if n.label in done else None,
+                "error": report.failed.get(n.label),
+            }
+            for ns in self.nodes.values()
+            for n in ns
+            if n.label in outcome
+        ]
         ended = time.time()
-        record = {"format": 1, "profile": self.profile.name, "started": _iso(started), "ended": _iso(ended),
-                  "wall_s": round(ended - started, 3), "overrides": dict(self.overrides), "nodes": nodes}
-        name = f"{datetime.fromtimestamp(started, timezone.utc):%Y%m%dT%H%M%S}-{os.getpid()}.json"
+        record = {
+            "format": 1,
+            "profile": self.profile.name,
+            "started": _iso(started),
+            "ended": _iso(ended),
+            "wall_s": round(ended - started, 3),
+            "overrides": dict(self.overrides),
+            "nodes": nodes,
+        }
+        name = f"{datetime.fromtimestamp(started, UTC):%Y%m%dT%H%M%S}-{os.getpid()}.json"
         write_json_atomic(self.store.root / "runs" / self.profile.name / name, record)
 
     def _same_cell_chain(self, node: Node, done: dict[str, Manifest]) -> list[Manifest]:
@@ -410,11 +489,20 @@ class Workspace:
         for m in chain:
             settings.update(m.settings)
         git = manifest.git or {}
-        return {**row, "cache_key": manifest.key, "commit": git.get("commit"), "describe": git.get("describe"),
-                "dirty": git.get("dirty"), "freeze_digest": manifest.freeze_digest,
-                "exploratory": manifest.exploratory, "profile": manifest.profile, "settings": settings,
-                "environment": manifest.environment, "environment_digest": environment_digest(manifest.environment),
-                "notes": {m.stage: m.execution.get("notes", {}) for m in chain}}
+        return {
+            **row,
+            "cache_key": manifest.key,
+            "commit": git.get("commit"),
+            "describe": git.get("describe"),
+            "dirty": git.get("dirty"),
+            "freeze_digest": manifest.freeze_digest,
+            "exploratory": manifest.exploratory,
+            "profile": manifest.profile,
+            "settings": settings,
+            "environment": manifest.environment,
+            "environment_digest": environment_digest(manifest.environment),
+            "notes": {m.stage: m.execution.get("notes", {}) for m in chain},
+        }
 
     def _collect(self, done: dict[str, Manifest], ran_stages: list[str]) -> None:
         """results/<profile>/<file>: one line per fresh cell of the stages collecting it -- the
@@ -447,10 +535,11 @@ class Workspace:
             if not target.is_file() or target.read_text() != text:
                 write_text_atomic(target, text)
 
-    def execute(self, node: Node, entry: PlanEntry, done: dict[str, Manifest], force: bool = False,
-                out=None) -> Manifest:
+    def execute(
+        self, node: Node, entry: PlanEntry, done: dict[str, Manifest], force: bool = False, out=None
+    ) -> Manifest:
         """Run one node under its lock and publish it; reuse instead if another process just did."""
-        out = out or (open(os.devnull, "w") if self.quiet else sys.stderr)
+        out = out or (Discard() if self.quiet else sys.stderr)
         key, comps = entry.key, entry.components
         with self.store.lock(key):
             if not force:
@@ -462,12 +551,22 @@ class Workspace:
             started, cpu0 = time.time(), time.process_time()
             print(f">> {node.label}  [{key[:12]}]", file=out, flush=True)
             ctx = StageContext(
-                stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, params=self.resolved_params(node),
-                upstream=self._upstream_artifacts(node, done), out=work / "out", profile=self.profile.name,
-                profile_path=self.profile_path, root=self.root, exploratory=comps["exploratory"],
-                freeze=self.freeze.data, key=key, store_root=self.store.root,
+                stage=node.stage.name,
+                cell=node.cell,
+                cell_id=node.cell_id,
+                params=self.resolved_params(node),
+                upstream=self._upstream_artifacts(node, done),
+                out=work / "out",
+                profile=self.profile.name,
+                profile_path=self.profile_path,
+                root=self.root,
+                exploratory=comps["exploratory"],
+                freeze=self.freeze.data,
+                key=key,
+                store_root=self.store.root,
                 from_release=bool(comps.get("from_release")),
-                scratch=self.store.root / "scratch" / key)
+                scratch=self.store.root / "scratch" / key,
+            )
             try:
                 fn = _load_entry(node.stage, self.root)
                 fn(ctx)
@@ -478,37 +577,62 @@ class Workspace:
                 shutil.rmtree(work, ignore_errors=True)
                 if isinstance(exc, KeyboardInterrupt):
                     raise Interrupted(node.label) from None
-                if isinstance(exc, (StageFailed, StoreError, Interrupted, SystemExit)):
+                if isinstance(exc, StageFailed | StoreError | Interrupted | SystemExit):
                     raise
                 if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EACCES, errno.EROFS):
                     raise _store_error(self.store.root, exc) from None
-                detail = str(exc) if isinstance(exc, GraftbenchError) else \
-                    "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                detail = (
+                    str(exc)
+                    if isinstance(exc, GraftbenchError)
+                    else "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                )
                 raise StageFailed(node.label, detail) from exc
             ended = time.time()
             git = git_stamp(self.root)
             manifest = Manifest(
-                key=key, stage=node.stage.name, cell=node.cell, cell_id=node.cell_id, profile=self.profile.name,
-                profile_path=str(self.profile_path.relative_to(self.root)
-                                 if self.profile_path.is_relative_to(self.root) else self.profile_path),
-                components=comps, outputs={}, exploratory=comps["exploratory"], freeze_digest=self.freeze_digest,
-                freeze_deviations=self.deviations, git=git,
-                environment=environment_stamp(self.root, self.pipeline.stamp_libraries), settings=entry.settings,
-                execution={"started": _iso(started), "ended": _iso(ended), "wall_s": round(ended - started, 3),
-                           "cpu_s": round(time.process_time() - cpu0, 3),
-                           "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-                           "host": host_stamp(), "overrides": dict(self.overrides), "notes": ctx.notes,
-                           # settings in force that can change the last bits of the outputs on CPU
-                           "settings_may_change_bits": sorted(k for k in entry.settings
-                                                              if self.pipeline.settings[k].get("may_change_bits"))})
+                key=key,
+                stage=node.stage.name,
+                cell=node.cell,
+                cell_id=node.cell_id,
+                profile=self.profile.name,
+                profile_path=str(
+                    self.profile_path.relative_to(self.root)
+                    if self.profile_path.is_relative_to(self.root)
+                    else self.profile_path
+                ),
+                components=comps,
+                outputs={},
+                exploratory=comps["exploratory"],
+                freeze_digest=self.freeze_digest,
+                freeze_deviations=self.deviations,
+                git=git,
+                environment=environment_stamp(self.root, self.pipeline.stamp_libraries),
+                settings=entry.settings,
+                execution={
+                    "started": _iso(started),
+                    "ended": _iso(ended),
+                    "wall_s": round(ended - started, 3),
+                    "cpu_s": round(time.process_time() - cpu0, 3),
+                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+                    "host": host_stamp(),
+                    "overrides": dict(self.overrides),
+                    "notes": ctx.notes,
+                    # settings in force that can change the last bits of the outputs on CPU
+                    "settings_may_change_bits": sorted(
+                        k for k in entry.settings if self.pipeline.settings[k].get("may_change_bits")
+                    ),
+                },
+            )
             manifest = self.store.publish(key, work, manifest)
             shutil.rmtree(self.store.root / "scratch" / key, ignore_errors=True)
             print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)
             return manifest
 
     def _upstream_artifacts(self, node: Node, done: dict[str, Manifest]) -> dict[str, list[Upstream]]:
-        return {up: [Upstream(u.cell_id, u.cell, self.store.out_dir(done[u.label].key))
-                     for u in self.upstream(node, up)] for up in node.stage.needs}
+        return {
+            up: [Upstream(u.cell_id, u.cell, self.store.out_dir(done[u.label].key)) for u in self.upstream(node, up)]
+            for up in node.stage.needs
+        }
 
     def _after(self, node: Node, key: str) -> None:
         """Point the profile's ref at this artifact and refresh its published copies.
@@ -548,8 +672,9 @@ def _from_release(manifest: Manifest) -> bool:
     return bool(manifest.components.get("from_release") or manifest.execution.get("imported_from"))
 
 
-def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, overrides: list, label: str,
-                 key: str, force: bool) -> Manifest:
+def run_node_job(
+    root: str, profile: str, store_root: str, exploratory: bool, overrides: list, label: str, key: str, force: bool
+) -> Manifest:
     """Entry point of one worker process or SLURM job: rebuild the workspace, check the key, run."""
     ws = Workspace(Path(root), profile, Path(store_root), exploratory, overrides=overrides)
     node = ws.node(label)
@@ -558,7 +683,9 @@ def run_node_job(root: str, profile: str, store_root: str, exploratory: bool, ov
     if entry.components is None:
         raise StageFailed(label, f"inputs not available on the worker: {entry.reason}")
     if entry.key != key:
-        raise StageFailed(label, "the worker computed a different cache key (code or config differs from the submitter's)")
+        raise StageFailed(
+            label, "the worker computed a different cache key (code or config differs from the submitter's)"
+        )
     return ws.execute(node, entry, done, force=force)
 
 
@@ -634,4 +761,4 @@ def _load_entry(spec: StageSpec, root: Path):
 
 
 def _iso(t: float) -> str:
-    return datetime.fromtimestamp(t, timezone.utc).isoformat(timespec="seconds")
+    return datetime.fromtimestamp(t, UTC).isoformat(timespec="seconds")

@@ -9,6 +9,7 @@ union of dataclasses is told apart by a Literal field they share, such as `kind`
 Per-field ranges: `dataclasses.field(metadata={"min": 1})`; also "max" (inclusive), "gt",
 "lt" (exclusive) and "choices". Every problem is one ConfigError naming the dotted field.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -67,7 +68,7 @@ def _check(value, tp, file: str, where: str) -> None:
             _fail(file, where, value, tp)
         return
     if tp is float:
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
+        if not isinstance(value, int | float) or isinstance(value, bool):
             _fail(file, where, value, tp)
         return
     if tp in (str, int, bool, type(None)):
@@ -81,9 +82,9 @@ def _check(value, tp, file: str, where: str) -> None:
             _check(item, args[0], file, f"{where}[{i}]")
         return
     if origin is tuple:  # fixed length: tuple[int, int] is a YAML list of two integers
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+        if not isinstance(value, list | tuple) or len(value) != len(args):
             _fail(file, where, value, tp)
-        for i, (item, item_tp) in enumerate(zip(value, args)):
+        for i, (item, item_tp) in enumerate(zip(value, args, strict=False)):
             _check(item, item_tp, file, f"{where}[{i}]")
         return
     if origin is dict or tp is dict:
@@ -152,7 +153,9 @@ def _check_dataclass(value, cls: type, file: str, where: str, variant: str = "")
         if key not in fields:
             close = difflib.get_close_matches(str(key), list(fields), n=1)
             problem = "unknown key" + (f"; did you mean '{close[0]}'?" if close else "")
-            raise ConfigError(file, at(key), problem, f"known keys under {where or 'the top level'}{variant}: {sorted(fields)}")
+            raise ConfigError(
+                file, at(key), problem, f"known keys under {where or 'the top level'}{variant}: {sorted(fields)}"
+            )
     for name, f in fields.items():
         if name not in value:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
@@ -167,8 +170,12 @@ def _check_range(value, meta, file: str, where: str) -> None:
         return
     if "choices" in meta and value not in meta["choices"]:
         raise ConfigError(file, where, f"must be one of {list(meta['choices'])}, got {value!r}")
-    tests = (("min", lambda b: value >= b, "at least"), ("max", lambda b: value <= b, "at most"),
-             ("gt", lambda b: value > b, "greater than"), ("lt", lambda b: value < b, "less than"))
+    tests = (
+        ("min", lambda b: value >= b, "at least"),
+        ("max", lambda b: value <= b, "at most"),
+        ("gt", lambda b: value > b, "greater than"),
+        ("lt", lambda b: value < b, "less than"),
+    )
     for key, ok, words in tests:
         if key in meta and not ok(meta[key]):
             raise ConfigError(file, where, f"must be {words} {meta[key]}, got {value!r}")

@@ -1,6 +1,7 @@
 """Provenance stamped into every artifact: commit, tag, dirty flag (and a digest of the
 uncommitted diff), the environment (library versions, Python, the uv.lock digest, torch's CUDA and
 cuDNN, the GPU and its driver, determinism settings, the container image), host."""
+
 from __future__ import annotations
 
 import functools
@@ -30,8 +31,12 @@ def git_stamp(root: Path) -> dict:
     commit = _git(root, "rev-parse", "HEAD")
     if commit is None and os.environ.get("GRAFTBENCH_COMMIT"):
         # a copy without .git (the container image): the commit/tag it was built from, stamped at build time
-        return {"commit": os.environ["GRAFTBENCH_COMMIT"], "describe": os.environ.get("GRAFTBENCH_DESCRIBE"),
-                "dirty": None, "diff_sha256": None}
+        return {
+            "commit": os.environ["GRAFTBENCH_COMMIT"],
+            "describe": os.environ.get("GRAFTBENCH_DESCRIBE"),
+            "dirty": None,
+            "diff_sha256": None,
+        }
     status = _git(root, "status", "--porcelain", "--untracked-files=no")
     dirty = bool(status) if status is not None else None
     diff = _git(root, "diff", "HEAD", "--binary") if dirty else None
@@ -65,34 +70,49 @@ def _file_sha256(path: Path) -> str | None:
 def environment_stamp(root: Path, names: tuple[str, ...]) -> dict:
     """What the node ran under. torch's CUDA/cuDNN, the GPU and the determinism settings are read
     only if the stage imported torch (a stage that did not cannot depend on them)."""
-    env = {"libraries": library_versions(names), "python": platform.python_version(),
-           "uv_lock_sha256": _file_sha256(Path(root) / "uv.lock"),
-           "container_image": os.environ.get("GRAFTBENCH_IMAGE") or (
-               "unknown image (in a container)" if Path("/.dockerenv").exists() else None)}
+    env = {
+        "libraries": library_versions(names),
+        "python": platform.python_version(),
+        "uv_lock_sha256": _file_sha256(Path(root) / "uv.lock"),
+        "container_image": os.environ.get("GRAFTBENCH_IMAGE")
+        or ("unknown image (in a container)" if Path("/.dockerenv").exists() else None),
+    }
     torch = sys.modules.get("torch")
     if torch is not None:
-        env["torch"] = {"version": torch.__version__, "cuda": torch.version.cuda,
-                        "cudnn": torch.backends.cudnn.version() if torch.backends.cudnn.is_available() else None,
-                        "gpu": _gpu(torch)}
-        env["determinism"] = {"deterministic_algorithms": torch.are_deterministic_algorithms_enabled(),
-                              "cudnn_deterministic": torch.backends.cudnn.deterministic,
-                              "cudnn_benchmark": torch.backends.cudnn.benchmark,
-                              "cublas_workspace_config": os.environ.get("CUBLAS_WORKSPACE_CONFIG")}
+        env["torch"] = {
+            "version": torch.__version__,
+            "cuda": torch.version.cuda,
+            "cudnn": torch.backends.cudnn.version() if torch.backends.cudnn.is_available() else None,
+            "gpu": _gpu(torch),
+        }
+        env["determinism"] = {
+            "deterministic_algorithms": torch.are_deterministic_algorithms_enabled(),
+            "cudnn_deterministic": torch.backends.cudnn.deterministic,
+            "cudnn_benchmark": torch.backends.cudnn.benchmark,
+            "cublas_workspace_config": os.environ.get("CUBLAS_WORKSPACE_CONFIG"),
+        }
     return env
 
 
 def _gpu(torch) -> dict | None:
     if not torch.cuda.is_available():
         return None
-    return {"name": torch.cuda.get_device_name(0), "capability": list(torch.cuda.get_device_capability(0)),
-            "driver": _nvidia_driver()}
+    return {
+        "name": torch.cuda.get_device_name(0),
+        "capability": list(torch.cuda.get_device_capability(0)),
+        "driver": _nvidia_driver(),
+    }
 
 
 @functools.lru_cache(maxsize=1)
 def _nvidia_driver() -> str | None:
     try:
-        out = subprocess.run(["nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader"],
-                             capture_output=True, text=True, timeout=10)
+        out = subprocess.run(
+            ["nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
     except (OSError, subprocess.TimeoutExpired):
         return None
     return out.stdout.strip().splitlines()[0] if out.returncode == 0 and out.stdout.strip() else None
@@ -101,6 +121,7 @@ def _nvidia_driver() -> str | None:
 def environment_digest(env: dict) -> str:
     """One digest per environment, for grouping results rows (host names are not part of it)."""
     import json
+
     return hashlib.sha256(json.dumps(env, sort_keys=True, default=str).encode()).hexdigest()
 
 

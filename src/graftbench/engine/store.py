@@ -13,6 +13,7 @@ A stage writes into ``tmp/<key>-<pid>/out``; only after it returns are its files
 and the folder renamed into ``objects/`` in one step, so a killed stage leaves nothing behind that
 could be mistaken for a result.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -58,6 +59,7 @@ class Manifest:
     these, not on the key); everything under `execution` (times, memory, host, resume point,
     the stage's own notes) and `settings` describe this execution and never enter a key.
     """
+
     FORMAT: ClassVar[int] = 2
 
     key: str
@@ -72,9 +74,9 @@ class Manifest:
     freeze_digest: str
     freeze_deviations: list
     git: dict
-    environment: dict            # library versions, Python
-    settings: dict               # execution settings in force (not in the key), see pipeline.yaml
-    execution: dict              # started, ended, wall_s, cpu_s, peak_rss_mb, host, notes
+    environment: dict  # library versions, Python
+    settings: dict  # execution settings in force (not in the key), see pipeline.yaml
+    execution: dict  # started, ended, wall_s, cpu_s, peak_rss_mb, host, notes
     format: int = FORMAT
 
     def to_json(self) -> str:
@@ -85,13 +87,18 @@ class Manifest:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise StoreError(str(where), f"unreadable manifest ({exc.msg})", "delete that object folder; "
-                             "the next run recomputes it") from None
+            raise StoreError(
+                str(where),
+                f"unreadable manifest ({exc.msg})",
+                "delete that object folder; " "the next run recomputes it",
+            ) from None
         version = data.get("format") if isinstance(data, dict) else None
         if version != cls.FORMAT:
-            raise StoreError(str(where), f"written by manifest format {version or 1}; this graftbench reads "
-                             f"format {cls.FORMAT}", "use a new store (--store DIR, or `make clean`), or the "
-                             "graftbench version that wrote it")
+            raise StoreError(
+                str(where),
+                f"written by manifest format {version or 1}; this graftbench reads " f"format {cls.FORMAT}",
+                "use a new store (--store DIR, or `make clean`), or the " "graftbench version that wrote it",
+            )
         names = {f.name for f in dataclasses.fields(cls)}
         missing = sorted(names - set(data))
         if missing:
@@ -222,6 +229,9 @@ def manifest_inputs_digest(manifest: Manifest) -> str:
 
 
 def _store_error(root: Path, exc: OSError) -> StoreError:
-    fix = "free space on that disk, or point --store / $GRAFTBENCH_STORE elsewhere" \
-        if exc.errno == errno.ENOSPC else "check the store's permissions, or point --store elsewhere"
+    fix = (
+        "free space on that disk, or point --store / $GRAFTBENCH_STORE elsewhere"
+        if exc.errno == errno.ENOSPC
+        else "check the store's permissions, or point --store elsewhere"
+    )
     return StoreError(str(exc.filename or root), f"{exc.strerror or exc}; nothing of this node was published", fix)

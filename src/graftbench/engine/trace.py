@@ -6,6 +6,7 @@ its manifest records; totals per stage and for the study. Failed and exploratory
 apart, as the NeurIPS checklist asks compute to be reported with them. Nextflow's trace report
 is the model.
 """
+
 from __future__ import annotations
 
 import json
@@ -13,16 +14,31 @@ from pathlib import Path
 
 from .errors import ConfigError
 
-COLUMNS = ("node", "stage", "cell_id", "outcome", "wall_s", "cpu_s", "peak_rss_mb", "device", "exploratory",
-           "started", "ended")
+COLUMNS = (
+    "node",
+    "stage",
+    "cell_id",
+    "outcome",
+    "wall_s",
+    "cpu_s",
+    "peak_rss_mb",
+    "device",
+    "exploratory",
+    "started",
+    "ended",
+)
 
 
 def latest_run_record(store_root: Path, profile: str) -> tuple[Path, dict]:
     folder = Path(store_root) / "runs" / profile
     records = sorted(folder.glob("*.json")) if folder.is_dir() else []
     if not records:
-        raise ConfigError(str(folder), "", f"no run of profile '{profile}' is recorded in this store",
-                          f"run `graftbench run --profile {profile}` first")
+        raise ConfigError(
+            str(folder),
+            "",
+            f"no run of profile '{profile}' is recorded in this store",
+            f"run `graftbench run --profile {profile}` first",
+        )
     return records[-1], json.loads(records[-1].read_text())
 
 
@@ -38,9 +54,15 @@ def trace(ws) -> dict:
         if manifest is not None:
             ex = manifest.execution
             notes = ex.get("notes") or {}
-            row.update(wall_s=ex.get("wall_s"), cpu_s=ex.get("cpu_s"), peak_rss_mb=ex.get("peak_rss_mb"),
-                       device=notes.get("device", "cpu"), exploratory=manifest.exploratory,
-                       started=ex.get("started"), ended=ex.get("ended"))
+            row.update(
+                wall_s=ex.get("wall_s"),
+                cpu_s=ex.get("cpu_s"),
+                peak_rss_mb=ex.get("peak_rss_mb"),
+                device=notes.get("device", "cpu"),
+                exploratory=manifest.exploratory,
+                started=ex.get("started"),
+                ended=ex.get("ended"),
+            )
         if item.get("error"):
             row["error"] = item["error"]
         rows.append(row)
@@ -50,16 +72,35 @@ def trace(ws) -> dict:
     total = _zero()
     for row in rows:
         _add(total, row)
-    return {"run": {"record": str(path), "started": record["started"], "ended": record["ended"],
-                    "wall_s": record["wall_s"], "profile": record["profile"]},
-            "nodes": rows, "stages": stages, "total": total,
-            "failed": [r for r in rows if r["outcome"] == "failed"],
-            "exploratory": [r for r in rows if r["exploratory"]]}
+    return {
+        "run": {
+            "record": str(path),
+            "started": record["started"],
+            "ended": record["ended"],
+            "wall_s": record["wall_s"],
+            "profile": record["profile"],
+        },
+        "nodes": rows,
+        "stages": stages,
+        "total": total,
+        "failed": [r for r in rows if r["outcome"] == "failed"],
+        "exploratory": [r for r in rows if r["exploratory"]],
+    }
 
 
 def _zero() -> dict:
-    return {"nodes": 0, "computed": 0, "cached": 0, "imported": 0, "failed": 0, "skipped": 0,
-            "wall_s": 0.0, "cpu_s": 0.0, "computed_wall_s": 0.0, "peak_rss_mb": 0.0}
+    return {
+        "nodes": 0,
+        "computed": 0,
+        "cached": 0,
+        "imported": 0,
+        "failed": 0,
+        "skipped": 0,
+        "wall_s": 0.0,
+        "cpu_s": 0.0,
+        "computed_wall_s": 0.0,
+        "peak_rss_mb": 0.0,
+    }
 
 
 def _add(acc: dict, row: dict) -> None:
@@ -75,12 +116,16 @@ def _add(acc: dict, row: dict) -> None:
 
 
 def format_table(result: dict) -> str:
-    lines = [f"run of {result['run']['started']} ({result['run']['wall_s']:.1f} s wall): {result['run']['record']}",
-             f"{'stage':<10} {'nodes':>5} {'computed':>8} {'cached':>6} {'failed':>6} {'wall s':>9} "
-             f"{'cpu s':>9} {'peak MB':>8}"]
+    lines = [
+        f"run of {result['run']['started']} ({result['run']['wall_s']:.1f} s wall): {result['run']['record']}",
+        f"{'stage':<10} {'nodes':>5} {'computed':>8} {'cached':>6} {'failed':>6} {'wall s':>9} "
+        f"{'cpu s':>9} {'peak MB':>8}",
+    ]
     for name, t in [*result["stages"].items(), ("TOTAL", result["total"])]:
-        lines.append(f"{name:<10} {t['nodes']:>5} {t['computed']:>8} {t['cached']:>6} {t['failed']:>6} "
-                     f"{t['wall_s']:>9.1f} {t['cpu_s']:>9.1f} {t['peak_rss_mb']:>8.0f}")
+        lines.append(
+            f"{name:<10} {t['nodes']:>5} {t['computed']:>8} {t['cached']:>6} {t['failed']:>6} "
+            f"{t['wall_s']:>9.1f} {t['cpu_s']:>9.1f} {t['peak_rss_mb']:>8.0f}"
+        )
     lines.append("wall/cpu s: each node's cost when it was computed (cached nodes included)")
     for title in ("failed", "exploratory"):
         if result[title]:
@@ -91,6 +136,7 @@ def format_table(result: dict) -> str:
 def format_csv(result: dict) -> str:
     import csv
     import io
+
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=[*COLUMNS, "error"], extrasaction="ignore", lineterminator="\n")
     writer.writeheader()

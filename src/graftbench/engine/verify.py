@@ -1,5 +1,6 @@
 """Artifact verification: every published node of a profile, re-hashed from disk, stamps checked,
 and the published results logs checked for rows that mix bit-changing execution settings."""
+
 from __future__ import annotations
 
 import json
@@ -36,11 +37,18 @@ def verify_store(ws) -> list[dict]:
             if manifest.freeze_digest != ws.freeze_digest:
                 problems.append("stamped with a different freeze.yaml than the current one")
             git = manifest.git or {}
-            stamp = f"commit {str(git.get('commit'))[:10]} ({git.get('describe')}{', dirty' if git.get('dirty') else ''})"
+            stamp = (
+                f"commit {str(git.get('commit'))[:10]} ({git.get('describe')}{', dirty' if git.get('dirty') else ''})"
+            )
             if manifest.exploratory:
                 stamp += ", EXPLORATORY"
-            rows.append({**row, "status": "fail" if problems else "pass",
-                         "detail": "; ".join(problems) if problems else f"{len(manifest.outputs)} files ok, {stamp}"})
+            rows.append(
+                {
+                    **row,
+                    "status": "fail" if problems else "pass",
+                    "detail": "; ".join(problems) if problems else f"{len(manifest.outputs)} files ok, {stamp}",
+                }
+            )
     return rows + verify_settings(ws)
 
 
@@ -53,17 +61,35 @@ def verify_settings(ws) -> list[dict]:
     for dest, path, lines in _collected_logs(ws):
         envs = sorted({r["environment_digest"] for r in lines if r.get("environment_digest")})
         mixed = len(envs) > 1
-        rows.append({"id": f"environment:{dest}", "where": str(path), "status": "fail" if mixed else "pass",
-                     "detail": (f"rows come from {len(envs)} environments ({', '.join(e[:10] for e in envs)}); "
-                                f"`graftbench diff STORE_A STORE_B` names what differs") if mixed
-                     else f"{len(lines)} rows, one environment"})
+        rows.append(
+            {
+                "id": f"environment:{dest}",
+                "where": str(path),
+                "status": "fail" if mixed else "pass",
+                "detail": (
+                    f"rows come from {len(envs)} environments ({', '.join(e[:10] for e in envs)}); "
+                    f"`graftbench diff STORE_A STORE_B` names what differs"
+                )
+                if mixed
+                else f"{len(lines)} rows, one environment",
+            }
+        )
         for setting in risky:
             values = sorted({json.dumps(r["settings"][setting]) for r in lines if setting in r.get("settings", {})})
             mixed = len(values) > 1
-            rows.append({"id": f"settings:{dest}:{setting}", "where": str(path), "status": "fail" if mixed else "pass",
-                         "detail": (f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
-                                    f"last bits; re-run the cells with one value (--set {setting}=...)") if mixed
-                         else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}"})
+            rows.append(
+                {
+                    "id": f"settings:{dest}:{setting}",
+                    "where": str(path),
+                    "status": "fail" if mixed else "pass",
+                    "detail": (
+                        f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
+                        f"last bits; re-run the cells with one value (--set {setting}=...)"
+                    )
+                    if mixed
+                    else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}",
+                }
+            )
     return rows
 
 

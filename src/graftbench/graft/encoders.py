@@ -24,12 +24,13 @@ not.
 Adding an encoder: add an `EncoderSpec` to `ENCODERS` (and to freeze.yaml's `axes.encoder` if it is
 part of the pre-registered study); nothing else changes.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import torch
 from torch import nn
@@ -39,7 +40,7 @@ from torch import nn
 class EncoderSpec:
     name: str
     timm_id: str
-    tap: str                          # "tokens" (ViT: drop prefix, reshape) or "last_stage" / "features" (CNN grid)
+    tap: str  # "tokens" (ViT: drop prefix, reshape) or "last_stage" / "features" (CNN grid)
     create_kwargs: dict = dataclasses.field(default_factory=dict)
     lora_targets: Callable[[str, nn.Module], bool] = lambda name, m: False
     # metadata for the confound analysis (paper table; ImageNet protocols differ per encoder)
@@ -62,16 +63,59 @@ def _pointwise(name: str, module: nn.Module) -> bool:
     return isinstance(module, nn.Linear) and name.endswith(("qkv", "proj"))
 
 
-ENCODERS: dict[str, EncoderSpec] = {s.name: s for s in [
-    EncoderSpec("siglip_base", "vit_base_patch16_siglip_224", "tokens", {"dynamic_img_size": True}, _vit_attention,
-                76.04, "zero-shot", "image-text contrastive (sigmoid)", display="SigLIP-B/16", colour="#1f77b4"),
-    EncoderSpec("dinov2_small", "vit_small_patch14_dinov2", "tokens", {"dynamic_img_size": True}, _vit_attention,
-                81.10, "linear probe", "self-supervised (DINOv2)", display="DINOv2-S", colour="#ff7f0e"),
-    EncoderSpec("fastvit_sa12", "fastvit_sa12", "last_stage", {}, _pointwise,
-                80.85, "end-to-end", "supervised ImageNet-1k", display="FastViT-SA12", colour="#2ca02c"),
-    EncoderSpec("repvit_m1", "repvit_m1", "features", {}, _pointwise,
-                78.54, "end-to-end", "supervised ImageNet-1k", display="RepViT-M1", colour="#d62728"),
-]}
+ENCODERS: dict[str, EncoderSpec] = {
+    s.name: s
+    for s in [
+        EncoderSpec(
+            "siglip_base",
+            "vit_base_patch16_siglip_224",
+            "tokens",
+            {"dynamic_img_size": True},
+            _vit_attention,
+            76.04,
+            "zero-shot",
+            "image-text contrastive (sigmoid)",
+            display="SigLIP-B/16",
+            colour="#1f77b4",
+        ),
+        EncoderSpec(
+            "dinov2_small",
+            "vit_small_patch14_dinov2",
+            "tokens",
+            {"dynamic_img_size": True},
+            _vit_attention,
+            81.10,
+            "linear probe",
+            "self-supervised (DINOv2)",
+            display="DINOv2-S",
+            colour="#ff7f0e",
+        ),
+        EncoderSpec(
+            "fastvit_sa12",
+            "fastvit_sa12",
+            "last_stage",
+            {},
+            _pointwise,
+            80.85,
+            "end-to-end",
+            "supervised ImageNet-1k",
+            display="FastViT-SA12",
+            colour="#2ca02c",
+        ),
+        EncoderSpec(
+            "repvit_m1",
+            "repvit_m1",
+            "features",
+            {},
+            _pointwise,
+            78.54,
+            "end-to-end",
+            "supervised ImageNet-1k",
+            display="RepViT-M1",
+            colour="#d62728",
+        ),
+    ]
+}
 
 # The backbone's own tower: named and coloured like a candidate, built by the backbone (no timm id).
 NATIVE = EncoderSpec("native", timm_id="", tap="native", display="native", colour="#7f7f7f")
@@ -116,9 +160,9 @@ class Encoder(nn.Module):
     def features(self, x: torch.Tensor) -> torch.Tensor:
         m = self.model
         if self.spec.tap == "tokens":
-            tokens = m.forward_features(x)[:, m.num_prefix_tokens:]
+            tokens = m.forward_features(x)[:, m.num_prefix_tokens :]
             b, n, c = tokens.shape
-            side = int(round(n ** 0.5))
+            side = int(round(n**0.5))
             return tokens.transpose(1, 2).reshape(b, c, side, side)
         if self.spec.tap == "last_stage":
             return m.forward_intermediates(x, indices=[-1], intermediates_only=True)[-1]
@@ -128,10 +172,12 @@ class Encoder(nn.Module):
         return self.features(x)
 
 
-def build_encoder(name: str, pretrained: bool = False, weights_file: str | Path | None = None,
-                  weights_sha256: str | None = None) -> Encoder:
+def build_encoder(
+    name: str, pretrained: bool = False, weights_file: str | Path | None = None, weights_sha256: str | None = None
+) -> Encoder:
     """timm model by study name; `pretrained` from the hub, or from a local file checked by sha256."""
     import timm
+
     if name not in ENCODERS:
         raise KeyError(f"unknown encoder '{name}'; registered: {sorted(ENCODERS)}")
     spec = ENCODERS[name]
@@ -152,6 +198,7 @@ def build_encoder(name: str, pretrained: bool = False, weights_file: str | Path 
 def add_lora(encoder: Encoder, rank: int, alpha: int | None = None) -> list[str]:
     """Rank-r LoRA (peft) on the encoder's registry-chosen layers; returns the adapted module names."""
     from peft import LoraConfig, inject_adapter_in_model
+
     targets = [n for n, m in encoder.model.named_modules() if n and encoder.spec.lora_targets(n, m)]
     if not targets:
         raise ValueError(f"{encoder.spec.name}: no LoRA target modules")

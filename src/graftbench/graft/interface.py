@@ -22,6 +22,7 @@ Pooling (`pool`), from the encoder grid (B, C, H, W) to grid x grid tokens:
 Trainable: the pooling head and the projector. The encoder is frozen (LoRA adapters inside it
 train under P2).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -41,16 +42,20 @@ NORMALISATIONS = ("unified", "official")
 
 @dataclasses.dataclass(frozen=True)
 class InterfaceSpec:
-    channels: int                 # encoder grid channels C
-    width: int                    # backbone hidden size
-    grid: int                     # output tokens = grid * grid
+    channels: int  # encoder grid channels C
+    width: int  # backbone hidden size
+    grid: int  # output tokens = grid * grid
     pool: str = "avg"
     normalisation: str = "unified"
     image_control: str = "none"
     input_size: int | None = None  # side the encoder sees (bilinear resize first); None: as served
 
     def __post_init__(self):
-        for value, allowed in ((self.pool, POOLS), (self.normalisation, NORMALISATIONS), (self.image_control, CONTROLS)):
+        for value, allowed in (
+            (self.pool, POOLS),
+            (self.normalisation, NORMALISATIONS),
+            (self.image_control, CONTROLS),
+        ):
             if value not in allowed:
                 raise ValueError(f"{value!r} not in {allowed}")
 
@@ -84,7 +89,7 @@ class AvgPoolHead(nn.Module):
 class AttnPoolHead(nn.Module):
     def __init__(self, s: InterfaceSpec):
         super().__init__()
-        self.queries = nn.Parameter(torch.randn(s.grid * s.grid, s.width) * s.width ** -0.5)
+        self.queries = nn.Parameter(torch.randn(s.grid * s.grid, s.width) * s.width**-0.5)
         self.keys = nn.Linear(s.channels, s.width)
         self.projector = Projector(s.channels, s.width)
 
@@ -234,7 +239,7 @@ class GraftedVision(nn.Module):
 def tokens_to_grid(tokens: torch.Tensor) -> torch.Tensor:
     """(B, N, C) square token sequence -> (B, C, sqrt N, sqrt N)."""
     b, n, c = tokens.shape
-    side = int(round(n ** 0.5))
+    side = int(round(n**0.5))
     if side * side != n:
         raise ValueError(f"{n} tokens do not form a square grid")
     return tokens.transpose(1, 2).reshape(b, c, side, side)

@@ -10,6 +10,7 @@ P2                        as P1, plus a rank-8 LoRA inside the encoder
 zero_image / shuffled_image   as P1 with SigLIP-base, the image zeroed / pixel-shuffled
 attnpool / perceiver      as P1 with the average pool replaced by that head
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -18,23 +19,26 @@ import dataclasses
 @dataclasses.dataclass(frozen=True)
 class Protocol:
     name: str
-    vision: str              # "native" (own tower + connector), "native_tower" (own tower, our head), "encoder"
+    vision: str  # "native" (own tower + connector), "native_tower" (own tower, our head), "encoder"
     pool: str = "avg"
     image_control: str = "none"
     lora: bool = False
 
 
-PROTOCOLS: dict[str, Protocol] = {p.name: p for p in [
-    Protocol("native", "native"),
-    Protocol("native_through_interface", "native_tower"),
-    Protocol("P1", "encoder"),
-    Protocol("avgpool_ablation", "encoder"),
-    Protocol("P2", "encoder", lora=True),
-    Protocol("zero_image", "encoder", image_control="zero"),
-    Protocol("shuffled_image", "encoder", image_control="shuffle"),
-    Protocol("attnpool", "encoder", pool="attn"),
-    Protocol("perceiver", "encoder", pool="perceiver"),
-]}
+PROTOCOLS: dict[str, Protocol] = {
+    p.name: p
+    for p in [
+        Protocol("native", "native"),
+        Protocol("native_through_interface", "native_tower"),
+        Protocol("P1", "encoder"),
+        Protocol("avgpool_ablation", "encoder"),
+        Protocol("P2", "encoder", lora=True),
+        Protocol("zero_image", "encoder", image_control="zero"),
+        Protocol("shuffled_image", "encoder", image_control="shuffle"),
+        Protocol("attnpool", "encoder", pool="attn"),
+        Protocol("perceiver", "encoder", pool="perceiver"),
+    ]
+}
 
 
 def protocol(name: str) -> Protocol:

@@ -4,6 +4,7 @@ A cell is {backbone, suite, encoder, seed, protocol}. Its policy is the backbone
 profile with the cell's graft; its data are the suite's frame cache and window starts; its
 normalisation statistics (`norm_stats`) are the split stage's, from the suite's training episodes.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -22,9 +23,9 @@ from ..data.split import NORM_STATS_DIR
 @dataclasses.dataclass
 class CellData:
     cache: FrameCache
-    train: np.ndarray      # window start frames
+    train: np.ndarray  # window start frames
     val: np.ndarray
-    norm_stats: dict       # what the policy's normaliser reads ({feature key: {mean, std, q01, ...}})
+    norm_stats: dict  # what the policy's normaliser reads ({feature key: {mean, std, q01, ...}})
     chunk: int
 
     def windows(self, part: str) -> WindowDataset:
@@ -43,25 +44,35 @@ def load_data(split_dir: Path, frames_dir: Path, suite: str) -> CellData:
 
 
 def features_of(data_features: dict, chunk: int, image_size: int) -> Features:
-    return Features(tuple(data_features["cameras"]), data_features["state_dim"], data_features["action_dim"],
-                    chunk, image_size)
+    return Features(
+        tuple(data_features["cameras"]), data_features["state_dim"], data_features["action_dim"], chunk, image_size
+    )
 
 
 def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dict) -> GraftSpec:
-    return GraftSpec(protocol=cell["protocol"], encoder=cell["encoder"], grid=backbone_cfg["pool_grid"],
-                     pretrained=bool(encoder_cfg.get("pretrained", False)),
-                     weights_file=encoder_cfg.get("weights_file"), weights_sha256=encoder_cfg.get("weights_sha256"),
-                     normalisation=train_cfg.get("normalisation", "unified"), lora_rank=train_cfg["lora_rank"],
-                     seed=int(cell["seed"]), input_size=train_cfg.get("encoder_input"))
+    return GraftSpec(
+        protocol=cell["protocol"],
+        encoder=cell["encoder"],
+        grid=backbone_cfg["pool_grid"],
+        pretrained=bool(encoder_cfg.get("pretrained", False)),
+        weights_file=encoder_cfg.get("weights_file"),
+        weights_sha256=encoder_cfg.get("weights_sha256"),
+        normalisation=train_cfg.get("normalisation", "unified"),
+        lora_rank=train_cfg["lora_rank"],
+        seed=int(cell["seed"]),
+        input_size=train_cfg.get("encoder_input"),
+    )
 
 
-def build_cell(cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, norm_stats: dict,
-               device: str) -> Built:
+def build_cell(
+    cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, norm_stats: dict, device: str
+) -> Built:
     return build(cell["backbone"], backbone_cfg["variant"], spec, features, norm_stats, device)
 
 
 def collate(items: list[dict]) -> dict:
     import torch
+
     out = {}
     for key, value in items[0].items():
         out[key] = [it[key] for it in items] if isinstance(value, str) else torch.stack([it[key] for it in items])
@@ -70,4 +81,5 @@ def collate(items: list[dict]) -> dict:
 
 def device() -> str:
     import torch
+
     return "cuda" if torch.cuda.is_available() else "cpu"

@@ -9,6 +9,7 @@ post-processor: the primary val_mse / val_l1) and in the normalised units the po
 Per-episode sums are kept for the paired bootstrap of the stats stage. The forward runs under the
 cell's `train.precision` (recipe.precision), as in training.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -21,8 +22,17 @@ from .cell import CellData, collate
 from .precision import autocast
 
 
-def evaluate(built, data: CellData, grids, sampling_seed: int, control_seed: int, batch_size: int, device: str,
-             precision: str, progress=lambda it, desc: it) -> tuple[dict, list[dict]]:
+def evaluate(
+    built,
+    data: CellData,
+    grids,
+    sampling_seed: int,
+    control_seed: int,
+    batch_size: int,
+    device: str,
+    precision: str,
+    progress=lambda it, desc: it,
+) -> tuple[dict, list[dict]]:
     """-> (metrics, one prediction record per window); `grids` as in recipe.train.fit."""
     policy, pre, post = built.policy, built.preprocessor, built.postprocessor
     policy.eval()
@@ -52,8 +62,12 @@ def evaluate(built, data: CellData, grids, sampling_seed: int, control_seed: int
         pred = post(pred_norm.clone()).float().cpu()[..., :dim]
         gt, gt_norm = raw[keys.ACTION].float(), batch[keys.ACTION].float().cpu()[..., :dim]
         real = (~raw[keys.ACTION_IS_PAD]).float()[..., None].expand_as(gt)
-        err = [((pred - gt) ** 2) * real, (pred - gt).abs() * real,
-               ((pred_norm - gt_norm) ** 2) * real, (pred_norm - gt_norm).abs() * real]
+        err = [
+            ((pred - gt) ** 2) * real,
+            (pred - gt).abs() * real,
+            ((pred_norm - gt_norm) ** 2) * real,
+            (pred_norm - gt_norm).abs() * real,
+        ]
         for k, e in enumerate(err):
             sums[k] += e.sum().item()
         count += real.sum().item()
@@ -63,10 +77,23 @@ def evaluate(built, data: CellData, grids, sampling_seed: int, control_seed: int
             acc[0] += err[0][j].sum().item()
             acc[1] += err[1][j].sum().item()
             acc[2] += real[j].sum().item()
-            predictions.append({"window": i, keys.EPISODE_INDEX: ep, keys.FRAME_INDEX: int(frames[j]),
-                                "pred": pred[j].tolist(), "gt": gt[j].tolist(),
-                                "is_pad": raw[keys.ACTION_IS_PAD][j].tolist()})
-    metrics = {"val_mse": sums[0] / count, "val_l1": sums[1] / count, "val_mse_norm": sums[2] / count,
-               "val_l1_norm": sums[3] / count, "n_windows": len(windows), "n_values": int(count),
-               "per_episode": {str(k): {"sse": v[0], "sae": v[1], "n": v[2]} for k, v in sorted(per_episode.items())}}
+            predictions.append(
+                {
+                    "window": i,
+                    keys.EPISODE_INDEX: ep,
+                    keys.FRAME_INDEX: int(frames[j]),
+                    "pred": pred[j].tolist(),
+                    "gt": gt[j].tolist(),
+                    "is_pad": raw[keys.ACTION_IS_PAD][j].tolist(),
+                }
+            )
+    metrics = {
+        "val_mse": sums[0] / count,
+        "val_l1": sums[1] / count,
+        "val_mse_norm": sums[2] / count,
+        "val_l1_norm": sums[3] / count,
+        "n_windows": len(windows),
+        "n_values": int(count),
+        "per_episode": {str(k): {"sse": v[0], "sae": v[1], "n": v[2]} for k, v in sorted(per_episode.items())},
+    }
     return metrics, predictions

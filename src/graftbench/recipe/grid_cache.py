@@ -16,6 +16,7 @@ not cached).
 
 Layout: grid.npy (frames, cameras, C, h, w) float32, frames.npy (frame indices), grid.json.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,14 +50,15 @@ def compute(vision, cache, frames: np.ndarray, out: Path, batch: int = 16, progr
     cameras = list(cache.images)
     grids = None
     chunks = list(range(0, len(frames), batch))
-    for start in (progress(chunks, "encode") if progress else chunks):
-        idx = frames[start:start + batch]
+    for start in progress(chunks, "encode") if progress else chunks:
+        idx = frames[start : start + batch]
         for ci, cam in enumerate(cameras):
             grid = vision.grid_features(frame_batch(cache, idx, cam)).float().numpy()
             if grids is None:
-                grids = np.lib.format.open_memmap(out / "grid.npy", mode="w+", dtype=np.float32,
-                                                  shape=(len(frames), len(cameras), *grid.shape[1:]))
-            grids[start:start + len(idx), ci] = grid
+                grids = np.lib.format.open_memmap(
+                    out / "grid.npy", mode="w+", dtype=np.float32, shape=(len(frames), len(cameras), *grid.shape[1:])
+                )
+            grids[start : start + len(idx), ci] = grid
     grids.flush()
     np.save(out / "frames.npy", frames.astype(np.int64))
     meta = {"cameras": cameras, "grid_shape": list(grids.shape[2:]), "frames": int(len(frames))}
@@ -85,7 +87,9 @@ class ConstantGrid:
 
     def __init__(self, vision, image_size: int, cameras: int):
         where = next(vision.parameters()).device
-        self.grid = vision.grid_features(torch.zeros(1, 3, image_size, image_size, device=where)).float()  # zeroed by the control
+        self.grid = vision.grid_features(
+            torch.zeros(1, 3, image_size, image_size, device=where)
+        ).float()  # zeroed by the control
         self.cameras = cameras
 
     def per_camera(self, frames) -> list[torch.Tensor]:

@@ -4,6 +4,7 @@ JSON-schema channels, readable by the `mcap` reader and Foxglove:
   /train/loss          {step, loss}
   /eval/prediction     {window, episode_index, frame_index, pred [T][D], gt [T][D], is_pad [T]}
 """
+
 from __future__ import annotations
 
 import json
@@ -13,14 +14,23 @@ from ..data import keys
 
 LOSS_SCHEMA = {"type": "object", "properties": {"step": {"type": "integer"}, "loss": {"type": "number"}}}
 NUM_2D = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
-PRED_SCHEMA = {"type": "object", "properties": {
-    "window": {"type": "integer"}, keys.EPISODE_INDEX: {"type": "integer"}, keys.FRAME_INDEX: {"type": "integer"},
-    "pred": NUM_2D, "gt": NUM_2D, "is_pad": {"type": "array", "items": {"type": "boolean"}}}}
+PRED_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "window": {"type": "integer"},
+        keys.EPISODE_INDEX: {"type": "integer"},
+        keys.FRAME_INDEX: {"type": "integer"},
+        "pred": NUM_2D,
+        "gt": NUM_2D,
+        "is_pad": {"type": "array", "items": {"type": "boolean"}},
+    },
+}
 T0_NS = 1_700_000_000_000_000_000  # log times are synthetic and ordered: step / window number
 
 
 def write(path: Path, losses: list[float], predictions: list[dict], fps: int) -> None:
     from mcap.writer import CompressionType, Writer
+
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD)
         w.start(profile="", library="graftbench")
@@ -30,8 +40,13 @@ def write(path: Path, losses: list[float], predictions: list[dict], fps: int) ->
         c_pred = w.register_channel("/eval/prediction", "json", s_pred)
         for step, loss in enumerate(losses):
             t = T0_NS + step * 1_000_000
-            w.add_message(c_loss, log_time=t, publish_time=t, sequence=step,
-                          data=json.dumps({"step": step + 1, "loss": loss}).encode())
+            w.add_message(
+                c_loss,
+                log_time=t,
+                publish_time=t,
+                sequence=step,
+                data=json.dumps({"step": step + 1, "loss": loss}).encode(),
+            )
         for p in predictions:
             t = T0_NS + int(p[keys.FRAME_INDEX] * 1e9 / fps)
             w.add_message(c_pred, log_time=t, publish_time=t, sequence=p["window"], data=json.dumps(p).encode())
@@ -40,5 +55,6 @@ def write(path: Path, losses: list[float], predictions: list[dict], fps: int) ->
 
 def read(path: Path, topic: str) -> list[dict]:
     from mcap.reader import make_reader
+
     with open(path, "rb") as f:
         return [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=[topic])]

@@ -6,6 +6,7 @@ for every device), resolved for the device the run is on.
   fp16   torch.autocast(device, float16), with a gradient scaler when training (loss scaling keeps
          fp16 gradients from underflowing)
 """
+
 from __future__ import annotations
 
 import contextlib

@@ -17,6 +17,7 @@ RNG states (uint8 tensors, safetensors) and the rest as JSON (step, loss curve, 
 groups and scalars, gradient-scaler state). Nothing is unpickled. A run killed at any point and
 started again resumes from the last checkpoint and ends bitwise-identical on CPU.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -65,34 +66,58 @@ class Recipe:
     accumulation: int = 1
     weight_decay: float = 0.0
     betas: tuple[float, float] = (0.9, 0.999)
-    seed: int = 0                       # the minibatch order
-    precision: str = "fp32"             # resolved for the device (recipe.precision.resolve)
+    seed: int = 0  # the minibatch order
+    precision: str = "fp32"  # resolved for the device (recipe.precision.resolve)
     checkpoint_every: int | None = None  # None: no checkpoints
 
     @classmethod
-    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str) -> "Recipe":
+    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str) -> Recipe:
         """A matrix cell: the profile's `train` block and its backbone's `batch`."""
         opt = train_cfg["optimizer"]
-        return cls(steps=train_cfg["steps"], lr=opt["lr"], weight_decay=opt["weight_decay"], betas=tuple(opt["betas"]),
-                   micro=batch_cfg["micro"], accumulation=batch_cfg["accumulation"], seed=seed, precision=precision,
-                   checkpoint_every=train_cfg["checkpoint_every"])
+        return cls(
+            steps=train_cfg["steps"],
+            lr=opt["lr"],
+            weight_decay=opt["weight_decay"],
+            betas=tuple(opt["betas"]),
+            micro=batch_cfg["micro"],
+            accumulation=batch_cfg["accumulation"],
+            seed=seed,
+            precision=precision,
+            checkpoint_every=train_cfg["checkpoint_every"],
+        )
 
     @classmethod
-    def for_base(cls, pretrain: dict) -> "Recipe":
+    def for_base(cls, pretrain: dict) -> Recipe:
         """A tiny base policy trained natively (`backbones.<name>.pretrain`), in fp32."""
-        return cls(steps=pretrain["steps"], lr=pretrain["lr"], weight_decay=pretrain.get("weight_decay", 0.0),
-                   micro=pretrain["batch"], seed=pretrain["seed"], checkpoint_every=pretrain.get("checkpoint_every"))
+        return cls(
+            steps=pretrain["steps"],
+            lr=pretrain["lr"],
+            weight_decay=pretrain.get("weight_decay", 0.0),
+            micro=pretrain["batch"],
+            seed=pretrain["seed"],
+            checkpoint_every=pretrain.get("checkpoint_every"),
+        )
 
 
 @dataclasses.dataclass
 class Fitted:
-    losses: list[float]    # mean loss of each optimizer step
-    resumed_from: int      # the step a checkpoint was restored at (0: from scratch)
-    wall_s: float          # this process's training time
+    losses: list[float]  # mean loss of each optimizer step
+    resumed_from: int  # the step a checkpoint was restored at (0: from scratch)
+    wall_s: float  # this process's training time
 
 
-def fit(policy, preprocessor, windows, recipe: Recipe, device: str, checkpoints: Path | None = None,
-        vision=None, grids=None, progress=lambda it, desc: it, log=print) -> Fitted:
+def fit(
+    policy,
+    preprocessor,
+    windows,
+    recipe: Recipe,
+    device: str,
+    checkpoints: Path | None = None,
+    vision=None,
+    grids=None,
+    progress=lambda it, desc: it,
+    log=print,
+) -> Fitted:
     """Train the parameters of `policy` that require grad on `windows` (a WindowDataset).
 
     `grids`: a GridCache / ConstantGrid whose encoder grids `vision` (the cell's GraftedVision)
@@ -113,10 +138,13 @@ def fit(policy, preprocessor, windows, recipe: Recipe, device: str, checkpoints:
         opt.zero_grad(set_to_none=True)
         step_loss = 0.0
         for m in range(accum):
-            part = picks[m * micro:(m + 1) * micro]
+            part = picks[m * micro : (m + 1) * micro]
             batch = preprocessor(collate([windows[i] for i in part]))
-            cached = (vision.precomputed(grids.per_camera([int(windows.starts[i]) for i in part]))
-                      if grids is not None else contextlib.nullcontext())
+            cached = (
+                vision.precomputed(grids.per_camera([int(windows.starts[i]) for i in part]))
+                if grids is not None
+                else contextlib.nullcontext()
+            )
             with cached, autocast(device, recipe.precision):
                 loss, _ = policy.forward(batch)
             scaler.scale(loss / accum).backward()
@@ -140,6 +168,7 @@ class Checkpointer:
 
     def save(self, step: int, policy, opt, scaler, losses: list) -> None:
         from safetensors.torch import save_file
+
         tmp = self.folder / f".step-{step}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
@@ -147,8 +176,12 @@ class Checkpointer:
         tensors, optimizer = _split_optimizer_state(opt.state_dict())
         save_file(tensors, tmp / self.OPTIMIZER)
         save_file(_rng_state(), tmp / self.RNG)
-        (tmp / self.STATE).write_text(json.dumps({"step": step, "losses": losses, "optimizer": optimizer,
-                                                  "grad_scaler": scaler.state_dict()}, sort_keys=True))
+        (tmp / self.STATE).write_text(
+            json.dumps(
+                {"step": step, "losses": losses, "optimizer": optimizer, "grad_scaler": scaler.state_dict()},
+                sort_keys=True,
+            )
+        )
         final = self.folder / f"step-{step:07d}"
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)  # a checkpoint folder is complete or absent, never half-written
@@ -161,6 +194,7 @@ class Checkpointer:
 
     def restore(self, policy, opt, scaler) -> tuple[int, list]:
         from safetensors.torch import load_file
+
         ckpt = self.latest()
         if ckpt is None:
             return 0, []
@@ -168,8 +202,11 @@ class Checkpointer:
         params = dict(policy.named_parameters())
         for name, value in load_file(ckpt / self.TRAINABLE).items():
             params[name].data.copy_(value)
-        opt.load_state_dict(_join_optimizer_state(load_file(ckpt / self.OPTIMIZER), state["optimizer"],
-                                                  opt.state_dict()["param_groups"]))
+        opt.load_state_dict(
+            _join_optimizer_state(
+                load_file(ckpt / self.OPTIMIZER), state["optimizer"], opt.state_dict()["param_groups"]
+            )
+        )
         if state["grad_scaler"]:
             scaler.load_state_dict(state["grad_scaler"])
         _set_rng_state(load_file(ckpt / self.RNG))
@@ -196,8 +233,10 @@ def _join_optimizer_state(tensors: dict[str, torch.Tensor], doc: dict, current_g
     for index, values in doc["scalars"].items():
         state.setdefault(int(index), {}).update(values)
     # JSON has no tuples: give each group value back the type the optimizer built it with (betas)
-    groups = [{k: tuple(v) if isinstance(mine.get(k), tuple) else v for k, v in saved.items()}
-              for saved, mine in zip(doc["param_groups"], current_groups)]
+    groups = [
+        {k: tuple(v) if isinstance(mine.get(k), tuple) else v for k, v in saved.items()}
+        for saved, mine in zip(doc["param_groups"], current_groups, strict=False)
+    ]
     return {"state": state, "param_groups": groups}
 
 
@@ -218,6 +257,7 @@ def _set_rng_state(saved: dict[str, torch.Tensor]) -> None:
 def save_result(built, out: Path, summary: dict) -> None:
     """A train artifact: the trained tensors, the graft, and the (deterministic) run summary."""
     from safetensors.torch import save_file
+
     save_file(trainable_state(built.policy), out / "trainable.safetensors")
     (out / "graft.json").write_text(json.dumps(built.spec.to_dict(), indent=1, sort_keys=True))
     (out / "train.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
@@ -226,10 +266,13 @@ def save_result(built, out: Path, summary: dict) -> None:
 def load_trained(built, train_dir: Path) -> None:
     """Put a train artifact's tensors into a freshly built cell policy (all of them, exactly)."""
     from safetensors.torch import load_file
+
     state = load_file(train_dir / "trainable.safetensors")
     params = dict(built.policy.named_parameters())
     expected = {n for n, p in params.items() if p.requires_grad}
     if set(state) != expected:
-        raise RuntimeError(f"{train_dir}: trained tensors {sorted(set(state) ^ expected)[:4]} do not match the cell's graft")
+        raise RuntimeError(
+            f"{train_dir}: trained tensors {sorted(set(state) ^ expected)[:4]} do not match the cell's graft"
+        )
     for name, value in state.items():
         params[name].data.copy_(value.to(params[name].device))

@@ -7,6 +7,7 @@ resamples. A resample's MSE is sum(sse[idx]) / sum(n[idx]). Paired resampling is
 is fast in jax (one index matrix, vmapped over runs); independent per-run resampling is not.
 The intervals measure validation-set noise for a fixed model, not seed-level uncertainty.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,7 +40,9 @@ def resampled_mse_jax(sse: np.ndarray, n: np.ndarray, idx: np.ndarray) -> np.nda
     # jax's default precision (float32): toggling x64 globally would also change its random streams
     @jax.jit
     def all_runs(s, c, i):
-        one = lambda s_run, c_run: jnp.take(s_run, i).sum(-1) / jnp.take(c_run, i).sum(-1)
+        def one(s_run, c_run):
+            return jnp.take(s_run, i).sum(-1) / jnp.take(c_run, i).sum(-1)
+
         return jax.vmap(one)(s, c)
 
     return np.asarray(all_runs(jnp.asarray(sse, jnp.float32), jnp.asarray(n, jnp.float32), jnp.asarray(idx, jnp.int32)))
@@ -47,6 +50,7 @@ def resampled_mse_jax(sse: np.ndarray, n: np.ndarray, idx: np.ndarray) -> np.nda
 
 def indices_jax(seed: int, resamples: int, episodes: int) -> np.ndarray:
     import jax
+
     key = jax.random.key(seed, impl="rbg")
     return np.asarray(jax.random.randint(key, (resamples, episodes), 0, episodes, dtype="int32"))
 
@@ -56,20 +60,24 @@ def intervals(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.n
     return lo, hi
 
 
-def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, pairs: list[tuple[str, str]],
-                          level: float = 0.95) -> dict:
+def paired_cell_intervals(
+    rows: list[dict], resamples: int, seed: int, pairs: list[tuple[str, str]], level: float = 0.95
+) -> dict:
     """Per validation set (backbone, suite): 95% intervals of every P1 cell's seed-mean MSE and of
     the differences `a - b` for each encoder pair (a, b) of `pairs`, all from one shared episode
     resample (jax, key `seed`)."""
     out = {}
     for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
-        group = [r for r in rows if (r["backbone"], r["suite"]) == (backbone, suite) and r["protocol"] == "P1"
-                 and r.get("per_episode")]
+        group = [
+            r
+            for r in rows
+            if (r["backbone"], r["suite"]) == (backbone, suite) and r["protocol"] == "P1" and r.get("per_episode")
+        ]
         if not group:
             continue
         episodes, sse, n = episode_arrays(group)
         idx = indices_jax(seed, resamples, len(episodes))
-        boot = resampled_mse_jax(sse, n, idx)                       # (runs, B)
+        boot = resampled_mse_jax(sse, n, idx)  # (runs, B)
         by_encoder: dict[str, list[int]] = {}
         for i, r in enumerate(group):
             by_encoder.setdefault(r["encoder"], []).append(i)
@@ -82,7 +90,12 @@ def paired_cell_intervals(rows: list[dict], resamples: int, seed: int, pairs: li
             if a in cell and b in cell:
                 diff = cell[a] - cell[b]
                 lo, hi = intervals(diff, level)
-                entry["differences"][f"{a}-{b}"] = {"a": a, "b": b, "lo": float(lo), "hi": float(hi),
-                                                    "share_a_lower": float((diff < 0).mean())}
+                entry["differences"][f"{a}-{b}"] = {
+                    "a": a,
+                    "b": b,
+                    "lo": float(lo),
+                    "hi": float(hi),
+                    "share_a_lower": float((diff < 0).mean()),
+                }
         out[f"{backbone}/{suite}"] = entry
     return out

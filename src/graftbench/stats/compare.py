@@ -10,6 +10,7 @@
 A smoke run is compared too, and fails the bands: its models are random-weight and its suites
 synthetic, so its numbers are not the paper's. The caller says so (`caveat`), and the rows carry it.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,12 +36,15 @@ def random_weights(encoders: dict, backbones: dict) -> bool:
     weights, or is any backbone a locally generated (random-weight) variant?"""
     from ..backbones import is_local_variant
     from ..graft.encoders import NATIVE
-    return (any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != NATIVE.name)
-            or any(is_local_variant(name, cfg.get("variant")) for name, cfg in backbones.items()))
+
+    return any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != NATIVE.name) or any(
+        is_local_variant(name, cfg.get("variant")) for name, cfg in backbones.items()
+    )
 
 
-def compare(rows: list[dict], values: dict[str, str], profile: str, source: str | None = None,
-            caveat: str | None = None) -> list[dict]:
+def compare(
+    rows: list[dict], values: dict[str, str], profile: str, source: str | None = None, caveat: str | None = None
+) -> list[dict]:
     """`source`: the results' name as rows cite it (default results/<profile>/runs.jsonl);
     `caveat`: why the numbers are not expected to match, if they are not (e.g. random weights).
     A caller that knows (the stats stage does, from its params) passes it; left None, it falls back
@@ -54,8 +58,13 @@ def compare(rows: list[dict], values: dict[str, str], profile: str, source: str 
     out = []
     for (b, s, e), c in sorted(released.items()):
         mine = summary.get((b, s, e, "P1"))
-        row = {"id": f"result:{b}.{s}.{e}", "where": f"{where} vs Table tab:main_results",
-               "released": f"{c['mean']:.4f}", "tolerance": f"{BAND:g} sd = {BAND * c['std']:.4f}", "note": note}
+        row = {
+            "id": f"result:{b}.{s}.{e}",
+            "where": f"{where} vs Table tab:main_results",
+            "released": f"{c['mean']:.4f}",
+            "tolerance": f"{BAND:g} sd = {BAND * c['std']:.4f}",
+            "note": note,
+        }
         if mine is None:
             out.append({**row, "recomputed": "not run", "status": "fail"})
             continue
@@ -66,30 +75,47 @@ def compare(rows: list[dict], values: dict[str, str], profile: str, source: str 
         top_released = min(rel_means, key=rel_means.get)
         mine = p1_means(summary, b, s)
         top_mine = min(mine, key=mine.get) if mine else "not run"
-        out.append({"id": f"top1:{b}.{s}", "where": "Table tab:main_results (top-1 per backbone-suite)",
-                    "released": top_released, "recomputed": top_mine, "tolerance": "same encoder",
-                    "status": "pass" if top_mine == top_released else "fail",
-                    "note": ("reproduced" if top_mine == top_released else "not reproduced") + (f"; {note}" if note else "")})
+        out.append(
+            {
+                "id": f"top1:{b}.{s}",
+                "where": "Table tab:main_results (top-1 per backbone-suite)",
+                "released": top_released,
+                "recomputed": top_mine,
+                "tolerance": "same encoder",
+                "status": "pass" if top_mine == top_released else "fail",
+                "note": ("reproduced" if top_mine == top_released else "not reproduced")
+                + (f"; {note}" if note else ""),
+            }
+        )
     return out
 
 
 def stamp_checks(rows: list[dict], freeze_digest: str) -> dict:
     """Provenance of the published log's lines (the engine joins it into each run.json row)."""
     describe = sorted({r.get("describe") or str(r.get("commit"))[:10] for r in rows})
-    return {"rows": len(rows), "freeze_ok": sum(r.get("freeze_digest") == freeze_digest for r in rows),
-            "commits": len({r.get("commit") for r in rows}), "describe": describe,
-            "exploratory": sum(bool(r.get("exploratory")) for r in rows),
-            "dirty": sum(bool(r.get("dirty")) for r in rows)}
+    return {
+        "rows": len(rows),
+        "freeze_ok": sum(r.get("freeze_digest") == freeze_digest for r in rows),
+        "commits": len({r.get("commit") for r in rows}),
+        "describe": describe,
+        "exploratory": sum(bool(r.get("exploratory")) for r in rows),
+        "dirty": sum(bool(r.get("dirty")) for r in rows),
+    }
 
 
 def data_checks(datasets_json: Path, root: Path) -> list[dict]:
     """Re-hash every fetched suite against its committed manifest."""
     from ..data.hashes import DataIntegrityError, verify_against
+
     datasets = json.loads(datasets_json.read_text())
     out = []
     for suite, d in sorted(datasets.items()):
-        row = {"id": f"data:{suite}", "where": d["manifest"], "released": d.get("manifest_sha256", "")[:12],
-               "tolerance": "exact"}
+        row = {
+            "id": f"data:{suite}",
+            "where": d["manifest"],
+            "released": d.get("manifest_sha256", "")[:12],
+            "tolerance": "exact",
+        }
         try:
             verify_against(datasets_json.parent / d["folder"], root / d["manifest"])
             out.append({**row, "recomputed": "all files match", "status": "pass"})
@@ -102,13 +128,24 @@ def stamp_rows(rows: list[dict], freeze_digest: str, profile: str) -> list[dict]
     s = stamp_checks(rows, freeze_digest)
     where = f"results/{profile}/runs.jsonl"
     return [
-        {"id": "stamps:freeze_digest", "where": where, "released": freeze_digest[:12],
-         "recomputed": f"{s['freeze_ok']}/{s['rows']} rows", "tolerance": "all rows",
-         "status": "pass" if s["rows"] and s["freeze_ok"] == s["rows"] else "fail"},
-        {"id": "stamps:commit", "where": where, "released": "one commit",
-         "recomputed": f"{s['commits']} commit(s): {', '.join(s['describe'])}" + (f"; {s['dirty']} dirty" if s["dirty"] else ""),
-         "tolerance": "informational", "status": "pass" if s["commits"] == 1 else "fail",
-         "note": "rows from several commits: rerun `graftbench run evaluate` to restamp" if s["commits"] > 1 else ""},
+        {
+            "id": "stamps:freeze_digest",
+            "where": where,
+            "released": freeze_digest[:12],
+            "recomputed": f"{s['freeze_ok']}/{s['rows']} rows",
+            "tolerance": "all rows",
+            "status": "pass" if s["rows"] and s["freeze_ok"] == s["rows"] else "fail",
+        },
+        {
+            "id": "stamps:commit",
+            "where": where,
+            "released": "one commit",
+            "recomputed": f"{s['commits']} commit(s): {', '.join(s['describe'])}"
+            + (f"; {s['dirty']} dirty" if s["dirty"] else ""),
+            "tolerance": "informational",
+            "status": "pass" if s["commits"] == 1 else "fail",
+            "note": "rows from several commits: rerun `graftbench run evaluate` to restamp" if s["commits"] > 1 else "",
+        },
     ]
 
 

@@ -6,6 +6,7 @@ still says where it came from.
 Axes start at zero for MSE bars; error bars are the sample std over seeds. Encoders are labelled
 and coloured as their registry entries say (graft.encoders: `display`, `colour`).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,11 +59,17 @@ def native_vs_best(anchor: dict, out: Path, source: str) -> list[str]:
     keys = list(anchor)
     fig, ax = plt.subplots(figsize=(5, 3))
     xs = range(len(keys))
-    ax.bar([x - 0.2 for x in xs], [anchor[k]["native_mean"] for k in keys], 0.4, label=NATIVE.display,
-           color=NATIVE.colour)
+    ax.bar(
+        [x - 0.2 for x in xs], [anchor[k]["native_mean"] for k in keys], 0.4, label=NATIVE.display, color=NATIVE.colour
+    )
     # the best grafted encoder differs per bar: matplotlib's first colour, not any one encoder's
-    ax.bar([x + 0.2 for x in xs], [anchor[k]["best_grafted_mean"] or 0 for k in keys], 0.4, label="best grafted",
-           color="C0")
+    ax.bar(
+        [x + 0.2 for x in xs],
+        [anchor[k]["best_grafted_mean"] or 0 for k in keys],
+        0.4,
+        label="best grafted",
+        color="C0",
+    )
     ax.set_xticks(list(xs), [k.replace("/", "\n") for k in keys])
     ax.set_ylabel("validation action MSE")
     ax.set_ylim(bottom=0)
@@ -74,11 +81,15 @@ def latency_scatter(cells: list[dict], latency: dict, out: Path, source: str) ->
     p1 = [c for c in cells if c["protocol"] == "P1" and c["encoder"] in latency["encoders"]]
     backbones = sorted({c["backbone"] for c in p1})
     fig, axes = plt.subplots(1, max(1, len(backbones)), figsize=(3.5 * max(1, len(backbones)), 3), squeeze=False)
-    for ax, b in zip(axes[0], backbones):
+    for ax, b in zip(axes[0], backbones, strict=False):
         for c in (c for c in p1 if c["backbone"] == b):
-            ax.scatter(latency["encoders"][c["encoder"]]["latency_ms"], c["mean"], color=colour(c["encoder"]),
-                       marker="o" if c["suite"] == "spatial" else "s",
-                       label=f"{display_name(c['encoder'])} ({c['suite']})")
+            ax.scatter(
+                latency["encoders"][c["encoder"]]["latency_ms"],
+                c["mean"],
+                color=colour(c["encoder"]),
+                marker="o" if c["suite"] == "spatial" else "s",
+                label=f"{display_name(c['encoder'])} ({c['suite']})",
+            )
         ax.set_title(b, fontsize=9)
         ax.set_xlabel(f"latency (ms, {latency['device']})", fontsize=7)
         ax.set_ylabel("validation action MSE")
@@ -90,10 +101,9 @@ def loss_curves(curves: dict[str, dict[str, list[float]]], out: Path, source: st
     """curves: {"backbone/suite": {encoder: mean loss per step over seeds}}."""
     keys = sorted(curves)
     fig, axes = plt.subplots(1, max(1, len(keys)), figsize=(3 * max(1, len(keys)), 2.8), squeeze=False)
-    for ax, k in zip(axes[0], keys):
+    for ax, k in zip(axes[0], keys, strict=False):
         for e, losses in sorted(curves[k].items()):
-            ax.plot(range(1, len(losses) + 1), losses, label=display_name(e), color=colour(e),
-                    linewidth=1)
+            ax.plot(range(1, len(losses) + 1), losses, label=display_name(e), color=colour(e), linewidth=1)
         ax.set_title(k, fontsize=8)
         ax.set_xlabel("optimizer step", fontsize=7)
         ax.set_ylabel("training loss", fontsize=7)

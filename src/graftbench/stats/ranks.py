@@ -2,6 +2,7 @@
 exact permutation test of rho. Used by the results tables (stats.tables) and by the recomputation of
 the released claims (stats.released).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -28,14 +29,17 @@ def average_ranks(xs: list[float]) -> list[float]:
 def spearman(a: list[float], b: list[float]) -> float:
     ra, rb = average_ranks(a), average_ranks(b)
     ma, mb = sum(ra) / len(ra), sum(rb) / len(rb)
-    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
+    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb, strict=False))
     return cov / math.sqrt(sum((x - ma) ** 2 for x in ra) * sum((y - mb) ** 2 for y in rb))
 
 
 def kendall(a: list[float], b: list[float]) -> float:
     n = len(a)
-    s = sum(math.copysign(1, (a[i] - a[j]) * (b[i] - b[j])) if (a[i] - a[j]) * (b[i] - b[j]) else 0
-            for i in range(n) for j in range(i + 1, n))
+    s = sum(
+        math.copysign(1, (a[i] - a[j]) * (b[i] - b[j])) if (a[i] - a[j]) * (b[i] - b[j]) else 0
+        for i in range(n)
+        for j in range(i + 1, n)
+    )
     return s / (n * (n - 1) / 2)
 
 
@@ -44,6 +48,9 @@ def permutation_p(x: list[float], y: list[float]) -> dict:
     (the share with rho >= observed) and two-sided (|rho| >= |observed|)."""
     observed = spearman(x, y)
     rhos = [spearman(x, list(p)) for p in itertools.permutations(y)]
-    return {"rho": observed, "orderings": len(rhos),
-            "p_one_sided_greater": sum(r >= observed - EPS for r in rhos) / len(rhos),
-            "p_two_sided": sum(abs(r) >= abs(observed) - EPS for r in rhos) / len(rhos)}
+    return {
+        "rho": observed,
+        "orderings": len(rhos),
+        "p_one_sided_greater": sum(r >= observed - EPS for r in rhos) / len(rhos),
+        "p_two_sided": sum(abs(r) >= abs(observed) - EPS for r in rhos) / len(rhos),
+    }

@@ -7,16 +7,18 @@ printed claim's own rounding interval (or the claim's comparison: `at_most`, `wi
 Integers and names are exact. Nothing here is tuned to the printed results: a claim the inputs
 cannot produce fails, and that is a finding about the paper.
 """
+
 from __future__ import annotations
 
-import dataclasses
 import ast
+import dataclasses
 import itertools
 import math
 import operator
+from collections.abc import Callable
 from decimal import Decimal
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import yaml
 
@@ -63,7 +65,7 @@ def perm_p_greater(a: list[float], b: list[float]) -> float:
 
 
 def binom_two_sided(k: int, n: int) -> float:
-    tail = sum(math.comb(n, i) for i in range(k, n + 1)) / 2 ** n
+    tail = sum(math.comb(n, i) for i in range(k, n + 1)) / 2**n
     return min(1.0, 2 * tail)
 
 
@@ -73,7 +75,7 @@ def _half(xs):
 
 
 def _pairs(xs):
-    return list(zip(xs[::2], xs[1::2]))
+    return list(zip(xs[::2], xs[1::2], strict=False))
 
 
 FUNCS: dict[str, Callable[..., Any]] = {
@@ -94,7 +96,9 @@ FUNCS: dict[str, Callable[..., Any]] = {
     "max_rel_gain": lambda *xs: max((p1 - p2) / p1 * 100 for p1, p2 in _pairs(xs)),
     "count_equal": lambda target, *xs: sum(1 for x in xs if x == target),
     "swapped": lambda d1, f1, d2, f2: "true" if (d1 < f1) != (d2 < f2) else "false",
-    "seed44_consistent": lambda s_mean, d_mean, s44, d44: "true" if 3 * (s_mean - d_mean) - (s44 - d44) > 0 else "false",
+    "seed44_consistent": lambda s_mean, d_mean, s44, d44: "true"
+    if 3 * (s_mean - d_mean) - (s44 - d44) > 0
+    else "false",
     "diff_of_diffs": lambda a, b, c, d: (a - b) - (c - d),
     "projector_params_m": lambda c, w: (2 * c + c * w + w) / 1e6,
     "attnpool_params_m": lambda c, w: (64 * w + c * w + w + 2 * c + c * w + w) / 1e6,
@@ -115,7 +119,7 @@ def _name(arg: str) -> str:
 
 def _names_order(claim: dict, inputs: list[float]) -> str:
     names = claim.get("names") or [_name(a) for a in claim["args"]]
-    return " < ".join(n for _, n in sorted(zip(inputs, names)))
+    return " < ".join(n for _, n in sorted(zip(inputs, names, strict=False)))
 
 
 def _arg_pick(claim: dict, inputs: list[float], best) -> str:
@@ -133,8 +137,15 @@ class Row:
     note: str = ""
 
     def as_dict(self) -> dict:
-        return {"id": self.id, "where": self.where, "released": self.released, "recomputed": self.recomputed,
-                "tolerance": self.tolerance, "status": self.status, **({"note": self.note} if self.note else {})}
+        return {
+            "id": self.id,
+            "where": self.where,
+            "released": self.released,
+            "recomputed": self.recomputed,
+            "tolerance": self.tolerance,
+            "status": self.status,
+            **({"note": self.note} if self.note else {}),
+        }
 
 
 def load(path: Path = DEFAULT) -> dict:
@@ -148,21 +159,38 @@ def load(path: Path = DEFAULT) -> dict:
     return {"values": values, "claims": doc["claims"]}
 
 
-_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-           ast.FloorDiv: operator.floordiv, ast.Mod: operator.mod, ast.Pow: operator.pow}
+_BINARY = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.FloorDiv: operator.floordiv,
+    ast.Mod: operator.mod,
+    ast.Pow: operator.pow,
+}
 _UNARY = {ast.USub: operator.neg, ast.UAdd: operator.pos}
-_CALLS = {"math.factorial": math.factorial, "math.comb": math.comb, "math.sqrt": math.sqrt, "math.log": math.log,
-          "math.exp": math.exp, "abs": abs, "min": min, "max": max, "round": round}
+_CALLS = {
+    "math.factorial": math.factorial,
+    "math.comb": math.comb,
+    "math.sqrt": math.sqrt,
+    "math.log": math.log,
+    "math.exp": math.exp,
+    "abs": abs,
+    "min": min,
+    "max": max,
+    "round": round,
+}
 
 
 def arithmetic(expr: str) -> float:
     """The value of a claim's arithmetic expression: numbers, + - * / // % **, parentheses and a
     few pure functions (`math.factorial(4)`). Anything else -- names, attributes, subscripts,
     lambdas -- is refused: claims are data, never code (no `eval`)."""
+
     def ev(node):
         if isinstance(node, ast.Expression):
             return ev(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        if isinstance(node, ast.Constant) and isinstance(node.value, int | float) and not isinstance(node.value, bool):
             return node.value
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
             left, right = ev(node.left), ev(node.right)
@@ -176,6 +204,7 @@ def arithmetic(expr: str) -> float:
             if name in _CALLS:
                 return _CALLS[name](*[ev(a) for a in node.args])
         raise ValueError(f"not allowed in a claim expression: {ast.unparse(node)!r}")
+
     return ev(ast.parse(str(expr), mode="eval"))
 
 
@@ -192,20 +221,43 @@ def evaluate_claim(claim: dict, values: dict[str, str]) -> Row:
     if fn in ("argmin", "argmax"):
         xs = [p.value for p in printed]
         got = _arg_pick(claim, xs, min if fn == "argmin" else max)
-        return Row(claim["id"], claim["where"], released, got, "exact", "pass" if got == released else "fail", claim.get("note", ""))
+        return Row(
+            claim["id"],
+            claim["where"],
+            released,
+            got,
+            "exact",
+            "pass" if got == released else "fail",
+            claim.get("note", ""),
+        )
     if fn == "order":
         got = _names_order(claim, [p.value for p in printed])
-        return Row(claim["id"], claim["where"], released, got, "exact", "pass" if got == released else "fail", claim.get("note", ""))
+        return Row(
+            claim["id"],
+            claim["where"],
+            released,
+            got,
+            "exact",
+            "pass" if got == released else "fail",
+            claim.get("note", ""),
+        )
     central = FUNCS[fn](*[p.value for p in printed])
     if isinstance(central, str):
-        return Row(claim["id"], claim["where"], released, central, "exact", "pass" if central == released else "fail",
-                   claim.get("note", ""))
+        return Row(
+            claim["id"],
+            claim["where"],
+            released,
+            central,
+            "exact",
+            "pass" if central == released else "fail",
+            claim.get("note", ""),
+        )
     inexact = [i for i, p in enumerate(printed) if p.half_ulp > 0]
     lo = hi = central
     if len(inexact) and 2 ** len(inexact) <= MAX_CORNERS:
         for signs in itertools.product((-1, 1), repeat=len(inexact)):
             xs = [p.value for p in printed]
-            for s, i in zip(signs, inexact):
+            for s, i in zip(signs, inexact, strict=False):
                 xs[i] += s * printed[i].half_ulp
             v = FUNCS[fn](*xs)
             lo, hi = min(lo, v), max(hi, v)

@@ -1,4 +1,5 @@
 """pi0.5-3.3B (lerobot `PI05Policy`): tiny offline variant (tiny_patches), modeling (the graft)."""
+
 from __future__ import annotations
 
 import contextlib
@@ -16,14 +17,30 @@ RESOLUTION = 224  # pi0.5's own input size, also the unified graft size
 def build(variant: str, graft, features: Features, norm_stats=None, device: str = "cpu") -> Built:
     """`variant`: 'tiny' (random weights, offline) or a released checkpoint id/folder."""
     from lerobot.policies.pi05 import PI05Config, make_pi05_pre_post_processors
+
     spec = GraftSpec.from_dict(graft)
     inputs, outputs = features.policy_features()
-    common = dict(device=device, chunk_size=features.chunk, n_action_steps=features.chunk,
-                  image_resolution=(RESOLUTION, RESOLUTION), input_features=inputs, output_features=outputs)
+    common = {
+        "device": device,
+        "chunk_size": features.chunk,
+        "n_action_steps": features.chunk,
+        "image_resolution": (RESOLUTION, RESOLUTION),
+        "input_features": inputs,
+        "output_features": outputs,
+    }
     tiny = variant == "tiny"
     with tiny_pi05() if tiny else contextlib.nullcontext():
-        local = (PI05Config(paligemma_variant="tiny_vlm", action_expert_variant="tiny_expert",
-                            tokenizer_max_length=48, dtype="float32", **common) if tiny else None)
+        local = (
+            PI05Config(
+                paligemma_variant="tiny_vlm",
+                action_expert_variant="tiny_expert",
+                tokenizer_max_length=48,
+                dtype="float32",
+                **common,
+            )
+            if tiny
+            else None
+        )
         policy, config = construct(GraftedPI05Policy, variant, local, common, spec)
         pre, post = make_pi05_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)

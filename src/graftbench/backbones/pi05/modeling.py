@@ -4,6 +4,7 @@ The visual entry point is `policy.model.paligemma_with_expert.embed_image`: 256 
 Gemma width (2048 in the paper model), produced natively by the SigLIP-so400m tower and the
 `multi_modal_projector`.
 """
+
 from __future__ import annotations
 
 import json

@@ -20,6 +20,7 @@ Nothing is patched outside the block, so the paper profile's real pi0.5 in the s
 untouched. `check_patch_targets()` fails loudly if a lerobot upgrade moves any of these targets
 (tests/backbones/test_pi05_patches.py runs it against the pinned version).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -30,10 +31,16 @@ from ..generated import generated_dir
 
 VOCAB = 512
 TINY_GEMMA = {
-    "tiny_vlm": dict(width=64, depth=2, mlp_dim=128, num_heads=8, num_kv_heads=1, head_dim=16),
-    "tiny_expert": dict(width=32, depth=2, mlp_dim=64, num_heads=8, num_kv_heads=1, head_dim=16),
+    "tiny_vlm": {"width": 64, "depth": 2, "mlp_dim": 128, "num_heads": 8, "num_kv_heads": 1, "head_dim": 16},
+    "tiny_expert": {"width": 32, "depth": 2, "mlp_dim": 64, "num_heads": 8, "num_kv_heads": 1, "head_dim": 16},
 }
-TINY_VISION = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=2, num_attention_heads=4, patch_size=28)
+TINY_VISION = {
+    "hidden_size": 64,
+    "intermediate_size": 128,
+    "num_hidden_layers": 2,
+    "num_attention_heads": 4,
+    "patch_size": 28,
+}
 STOCK_FOR = {"tiny_vlm": "gemma_2b", "tiny_expert": "gemma_300m"}
 PIN = "0.6.1"
 
@@ -45,14 +52,26 @@ def check_patch_targets() -> None:
     import lerobot.policies.pi05.modeling_pi05 as mp
     import lerobot.policies.pi05.processor_pi05 as pp
     from lerobot.policies.pi05 import PI05Config
+
     version = importlib.metadata.version("lerobot")
-    missing = [name for obj, name in [
-        (mp, "get_gemma_config"), (mp, "GemmaConfig"), (mp, "PaliGemmaForConditionalGenerationWithPiGemma"),
-        (mp, "PiGemmaForCausalLM"), (mp, "PaliGemmaWithExpertModel"), (pp, "TokenizerProcessorStep"),
-        (PI05Config, "__post_init__")] if getattr(obj, name, None) is None]
+    missing = [
+        name
+        for obj, name in [
+            (mp, "get_gemma_config"),
+            (mp, "GemmaConfig"),
+            (mp, "PaliGemmaForConditionalGenerationWithPiGemma"),
+            (mp, "PiGemmaForCausalLM"),
+            (mp, "PaliGemmaWithExpertModel"),
+            (pp, "TokenizerProcessorStep"),
+            (PI05Config, "__post_init__"),
+        ]
+        if getattr(obj, name, None) is None
+    ]
     if missing:
-        raise RuntimeError(f"lerobot {version}: pi0.5 tiny patches target {missing}, which no longer exist "
-                           f"(written against lerobot {PIN}); update backbones/pi05/tiny_patches.py")
+        raise RuntimeError(
+            f"lerobot {version}: pi0.5 tiny patches target {missing}, which no longer exist "
+            f"(written against lerobot {PIN}); update backbones/pi05/tiny_patches.py"
+        )
     try:
         mp.get_gemma_config("tiny_vlm")
     except ValueError:
@@ -63,22 +82,32 @@ def check_patch_targets() -> None:
 
 def tokenizer_dir() -> Path:
     """A small BPE tokenizer standing in for the hub's paligemma tokenizer (generated once)."""
-    corpus = [f"Task: pick up the block and place it in the tray, State: {' '.join(map(str, range(j, j + 8)))};\nAction: "
-              for j in range(256)]
+    corpus = [
+        f"Task: pick up the block and place it in the tray, State: {' '.join(map(str, range(j, j + 8)))};\nAction: "
+        for j in range(256)
+    ]
     return generated_dir("pi05-tokenizer", [VOCAB, corpus], "tokenizer.json", lambda out: _write_tokenizer(out, corpus))
 
 
 def _write_tokenizer(out: Path, corpus: list[str]) -> None:
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, processors, trainers
     from transformers import PreTrainedTokenizerFast
+
     tok = Tokenizer(models.BPE())
     tok.pre_tokenizer, tok.decoder = pre_tokenizers.ByteLevel(add_prefix_space=False), decoders.ByteLevel()
-    tok.train_from_iterator(corpus, trainers.BpeTrainer(vocab_size=VOCAB, show_progress=False,
-                                                        special_tokens=["<pad>", "<eos>", "<bos>", "<unk>"],
-                                                        initial_alphabet=pre_tokenizers.ByteLevel.alphabet()))
+    tok.train_from_iterator(
+        corpus,
+        trainers.BpeTrainer(
+            vocab_size=VOCAB,
+            show_progress=False,
+            special_tokens=["<pad>", "<eos>", "<bos>", "<unk>"],
+            initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
+        ),
+    )
     tok.post_processor = processors.TemplateProcessing(single="<bos> $A", special_tokens=[("<bos>", 2)])
-    PreTrainedTokenizerFast(tokenizer_object=tok, bos_token="<bos>", eos_token="<eos>", pad_token="<pad>",
-                            unk_token="<unk>").save_pretrained(out)
+    PreTrainedTokenizerFast(
+        tokenizer_object=tok, bos_token="<bos>", eos_token="<eos>", pad_token="<pad>", unk_token="<unk>"
+    ).save_pretrained(out)
 
 
 @contextlib.contextmanager
@@ -88,6 +117,7 @@ def tiny_pi05():
     from lerobot.policies.pi05 import PI05Config
     from lerobot.processor import TokenizerProcessorStep
     from transformers import AutoTokenizer
+
     check_patch_targets()
 
     stock_get = mp.get_gemma_config
@@ -102,7 +132,9 @@ def tiny_pi05():
             for k, v in TINY_VISION.items():
                 setattr(config.vision_config, k, v)
             config.projection_dim = config.vision_config.projection_dim = config.text_config.hidden_size
-            config.text_config.num_image_tokens = (config.vision_config.image_size // config.vision_config.patch_size) ** 2
+            config.text_config.num_image_tokens = (
+                config.vision_config.image_size // config.vision_config.patch_size
+            ) ** 2
             super().__init__(config)
 
     class TinyExpert(stock_expert):

@@ -1,4 +1,5 @@
 """SmolVLA-450M (lerobot `SmolVLAPolicy`): configuration (variants) and modeling (the graft)."""
+
 from __future__ import annotations
 
 from ..base import Built, GraftSpec, construct
@@ -13,13 +14,23 @@ LOCAL_VARIANTS = tuple(VARIANTS)  # random weights, generated here
 def build(variant: str, graft, features: Features, norm_stats=None, device: str = "cpu") -> Built:
     """`variant`: 'tiny' / 'real500m' (local, random weights) or a released checkpoint id/folder."""
     from lerobot.policies.smolvla import SmolVLAConfig, make_smolvla_pre_post_processors
+
     spec = GraftSpec.from_dict(graft)
     inputs, outputs = features.policy_features()
     side = UNIFIED_RESOLUTION if spec.uses_candidate_encoder else native_resolution(variant)
-    common = dict(device=device, chunk_size=features.chunk, n_action_steps=features.chunk,
-                  resize_imgs_with_padding=(side, side), input_features=inputs, output_features=outputs)
-    local = (SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
-             if variant in VARIANTS else None)
+    common = {
+        "device": device,
+        "chunk_size": features.chunk,
+        "n_action_steps": features.chunk,
+        "resize_imgs_with_padding": (side, side),
+        "input_features": inputs,
+        "output_features": outputs,
+    }
+    local = (
+        SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
+        if variant in VARIANTS
+        else None
+    )
     policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
     pre, post = make_smolvla_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)

@@ -4,6 +4,7 @@ The visual entry point is `policy.model.vlm_with_expert.embed_image`: 64 tokens 
 width. SmolVLA's `embed_prefix` multiplies its output by sqrt(width) afterwards, for the native
 and the grafted path alike, so the graft returns the same scale of tensor the connector did.
 """
+
 from __future__ import annotations
 
 import torch
