@@ -27,6 +27,7 @@ settings:
 release:
   stages: [backbone, train]
   card: graftbench.release:model_card
+  extra: graftbench.release:lerobot_policies   # policies/<cell>/ in lerobot's own format
 
 # Distributions whose versions every manifest records.
 stamp_libraries: [torch, lerobot, timm, transformers, huggingface_hub, safetensors, numpy]
@@ -110,10 +111,18 @@ stages:
     outputs: [stats.json, generated/tab_main.tex, generated/fig_ranking.png, generated/fig_ranking.pdf]
     publish: [stats.json]
 
+  resources:
+    description: compute per stage and in total, and a timeline, from the manifests of every node upstream
+    entry: stages.resources:run
+    needs: [evaluate, controls, latency, stats]
+    history: true
+    outputs: [resources.json, generated/tab_resources.tex, generated/fig_timeline.png, generated/fig_timeline.pdf]
+    publish: [resources.json]
+
   paper:
     description: the LaTeX report built with latexmk from the generated tables and figures
     entry: stages.paper:run
-    needs: [stats]
+    needs: [stats, resources]
     files: [paper/*.tex]
     outputs: [report.pdf]
     publish: [report.pdf]

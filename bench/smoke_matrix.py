@@ -40,7 +40,7 @@ def main() -> None:
     per_stage: dict[str, list[float]] = defaultdict(list)
     for manifest in (store / "objects").glob("*/manifest.json"):
         m = json.loads(manifest.read_text())
-        per_stage[m["stage"]].append(m["duration_s"])
+        per_stage[m["stage"]].append(m["execution"]["wall_s"])
     for stage, times in sorted(per_stage.items(), key=lambda kv: -sum(kv[1])):
         print(f"{stage:<10} {len(times):>3} node(s)  {sum(times):8.1f} s summed  (max {max(times):.1f} s)")
     cells = len(per_stage.get("evaluate", []))

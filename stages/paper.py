@@ -25,6 +25,7 @@ def run(ctx: StageContext) -> None:
         shutil.copy2(tex, build / tex.name)
     stats = ctx.input("stats")
     shutil.copytree(stats / "generated", build / "generated")
+    shutil.copytree(ctx.input("resources") / "generated", build / "generated", dirs_exist_ok=True)
     shutil.copy2(stats / "stats.json", build / "stats.json")
     cmd = ["latexmk", "-pdf", "-interaction=nonstopmode", "-halt-on-error", "-file-line-error", "report.tex"]
     # a fixed date (pdfTeX honours SOURCE_DATE_EPOCH for CreationDate, ModDate and the trailer ID), so

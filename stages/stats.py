@@ -22,7 +22,7 @@ from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import ENCODERS
 from graftbench.recipe import mcap_log
 from graftbench.stats import bootstrap, figures, latex, released, tables
-from graftbench.stats.compare import compare, data_checks, random_weights, released_values
+from graftbench.stats.compare import compare, data_checks, random_weights
 
 RANDOM_WEIGHTS_NOTE = (
     "Profile {profile}: the backbones and encoders have random weights (the tiny backbones are "
@@ -63,6 +63,12 @@ def _loss_curves(pairs) -> dict:
     return dict(curves)
 
 
+RELEASED_HEADS_NOTE = (
+    "Evaluated from released heads: the trained cells were taken from a release bundle "
+    "(\\texttt{graftbench run --heads}), checked by sha256 and key components, not trained in this run."
+)
+
+
 def compute(
     rows: list[dict],
     gaps: dict,
@@ -71,9 +77,11 @@ def compute(
     study: dict,
     profile: str,
     source: str,
+    released_path,
     random: bool = True,
 ) -> dict:
-    """`study`: freeze.yaml's study block (headline_pair, controls); `source`: the results' name."""
+    """`study`: freeze.yaml's study block (headline_pair, controls); `source`: the results' name;
+    `released_path`: the repository's paper/released.yaml (a declared file of this stage)."""
     pair = tuple(study["headline_pair"])
     seed = int(study["controls"]["seed"])
     summary = tables.cell_summary(rows)
@@ -83,7 +91,7 @@ def compute(
     }
     suites = sorted({r["suite"] for r in rows})
     ranks = {s: tables.rank_correlation(summary, s) for s in suites}
-    checked = released.verify()
+    checked = released.verify(released_path)
     return {
         "profile": profile,
         "study": {"headline_pair": list(pair), "controls": dict(study["controls"])},
@@ -110,12 +118,14 @@ def compute(
             "fail": sum(r.status != "pass" for r in checked),
             "failed": [r.id for r in checked if r.status != "pass"],
         },
-        "released_comparison": _comparison(rows, profile, source, RANDOM_WEIGHTS_CAVEAT if random else ""),
+        "released_comparison": _comparison(
+            rows, profile, source, RANDOM_WEIGHTS_CAVEAT if random else "", released.load(released_path)["values"]
+        ),
     }
 
 
-def _comparison(rows: list[dict], profile: str, source: str, caveat: str) -> dict:
-    cmp = compare(rows, released_values(), profile, source=source, caveat=caveat)
+def _comparison(rows: list[dict], profile: str, source: str, caveat: str, values: dict[str, str]) -> dict:
+    cmp = compare(rows, values, profile, source=source, caveat=caveat)
     cells = [r for r in cmp if r["id"].startswith("result:")]
     top = [r for r in cmp if r["id"].startswith("top1:")]
     return {
@@ -176,6 +186,8 @@ def write_tables(stats: dict, out) -> list[str]:
     for name, text in parts.items():
         (out / name).write_text(text)
     note = stats["note"].replace("_", r"\_")
+    if stats.get("from_release"):
+        note += (" " if note else "") + RELEASED_HEADS_NOTE
     (out / "profile_note.tex").write_text(
         (r"\noindent\fbox{\parbox{\linewidth}{\textbf{Read this first.} " + note + "}}\n") if note else ""
     )
@@ -207,12 +219,14 @@ def run(ctx: StageContext) -> None:
         ctx.freeze["study"],
         ctx.profile,
         ref,
+        ctx.root / "paper" / "released.yaml",
         random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)),
     )
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root)
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])
     stats["exploratory"] = ctx.exploratory
+    stats["from_release"] = ctx.from_release  # `graftbench run --heads`: the heads were not trained here
     stats["source"] = {
         "results": ref,
         "rows": len(rows),

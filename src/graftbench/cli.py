@@ -277,7 +277,11 @@ def _results_rows(ws, released: Path | None = None) -> list[dict]:
 
     rows = cmp.load_rows(ws.results_dir / "runs.jsonl")
     values = _load_released(released or ws.root / "paper" / "released.yaml")["values"]
-    out = cmp.compare(rows, values, ws.profile.name) + cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name)
+    random = cmp.random_weights(ws.profile.get("encoders"), ws.profile.get("backbones"))
+    caveat = f"profile {ws.profile.name}: random weights / synthetic suites" if random else ""
+    out = cmp.compare(rows, values, ws.profile.name, caveat=caveat) + cmp.stamp_rows(
+        rows, ws.freeze_digest, ws.profile.name
+    )
     ref = ws.store.read_ref(ws.profile.name, "fetch", "_")
     if ref is None:
         out.append(
@@ -342,7 +346,7 @@ def cmd_export(args) -> int:
     from .engine.bundle import export
 
     ws = _workspace(args)
-    index = export(ws, Path(args.out))
+    index = export(ws, Path(args.out), only=args.only)
     size = sum(p.stat().st_size for p in Path(args.out).rglob("*") if p.is_file())
     print(
         f"{args.out}: {len(index['nodes'])} nodes of {', '.join(index['stages'])}, {size / 2**20:.1f} MiB; "
@@ -520,6 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
         "export", parents=[common], help="write a release bundle of the trained heads (hub model-repo layout)"
     )
     e.add_argument("out", help="a new folder")
+    e.add_argument("--only", help="only the release nodes of matching cells (key=val[,key=val]; 'a|b')")
     e.set_defaults(func=cmd_export)
 
     t = sub.add_parser("trace", parents=[common], help="where the time went in the last run (from manifests only)")

@@ -61,3 +61,61 @@ def model_card(rows: list[dict], profile: dict, freeze: dict, index: dict) -> st
         name = ENCODERS[e].display if e in ENCODERS else e
         lines.append(f"| {b} | {s} | {name} | {c['mean']:.4f} | {', '.join(map(str, c['seeds']))} |")
     return "\n".join(lines) + "\n"
+
+
+def lerobot_policies(ws, out, index: dict) -> None:
+    """policies/<cell id>/: every trained cell in lerobot's own policy format (config.json with
+    type "graftbench" + model.safetensors), loadable by lerobot's factory once the
+    `lerobot_policy_graftbench` plugin is installed (it is, with graftbench):
+
+        from lerobot.policies.factory import get_policy_class
+        policy = get_policy_class("graftbench").from_pretrained("<bundle>/policies/<cell id>")
+
+    model.safetensors holds the trained tensors, and the base weights where graftbench trained the
+    base itself; a released backbone and pretrained encoder are rebuilt from the hub."""
+    import json
+    from pathlib import Path
+
+    from safetensors.torch import load_file, save_file
+
+    from lerobot_policy_graftbench import GraftbenchConfig
+
+    out = Path(out)
+    profile = ws.profile
+    nodes = index["nodes"]
+    for label, item in nodes.items():
+        if item["stage"] != "train":
+            continue
+        folder = out / item["folder"]
+        cell = next(n.cell for n in ws.nodes["train"] if n.label == label)
+        split = ws.store.read_ref(profile.name, "split", None)
+        norm_stats = json.loads((ws.store.out_dir(split["key"]) / "norm_stats" / f"{cell['suite']}.json").read_text())
+        feats = profile.get("data.features")
+        features = {
+            "cameras": list(feats["cameras"]),
+            "state_dim": feats["state_dim"],
+            "action_dim": feats["action_dim"],
+            "chunk": profile.get("split.chunk"),
+            "image_size": profile.get("frames.size"),
+        }
+        backbone_cfg = profile.get(f"backbones.{cell['backbone']}")
+        config = GraftbenchConfig(
+            backbone=cell["backbone"],
+            variant=backbone_cfg["variant"],
+            cell=dict(cell),
+            graft=json.loads((folder / "graft.json").read_text()),
+            features=features,
+            norm_stats=norm_stats,
+            lr=float(profile.get("train.optimizer")["lr"]),
+            device="cpu",
+        )
+        target = out / "policies" / item["cell_id"]
+        target.mkdir(parents=True, exist_ok=True)
+        config._save_pretrained(target)
+        tensors = {}
+        base_label = f"backbone[backbone={cell['backbone']},suite={cell['suite']}]"
+        base = out / nodes[base_label]["folder"] / "base.safetensors" if base_label in nodes else None
+        if base is not None and base.is_file():
+            tensors.update({f"model.{k}": v for k, v in load_file(base).items()})
+        tensors.update({f"model.{k}": v for k, v in load_file(folder / "trainable.safetensors").items()})
+        save_file(tensors, target / "model.safetensors")

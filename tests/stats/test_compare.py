@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 from graftbench.stats import compare
+from tests.conftest import ROOT
+
+RELEASED = ROOT / "paper" / "released.yaml"
 
 
 def _rows(values, bump=None):
@@ -26,14 +29,14 @@ def _rows(values, bump=None):
 
 
 def test_released_numbers_reproduce_themselves():
-    values = compare.released_values()
+    values = compare.released_values(RELEASED)
     out = compare.compare(_rows(values), values, "paper")
     assert all(r["status"] == "pass" for r in out), [r for r in out if r["status"] != "pass"]
     assert sum(r["id"].startswith("top1:") for r in out) == 4
 
 
 def test_a_shifted_cell_leaves_the_band_and_a_new_top1_is_named():
-    values = compare.released_values()
+    values = compare.released_values(RELEASED)
     out = {
         r["id"]: r for r in compare.compare(_rows(values, bump={("pi05", "spatial", "dinov2_small")}), values, "paper")
     }
@@ -54,7 +57,7 @@ def test_stamp_checks_count_rows_from_other_freezes():
 
 
 def test_the_caller_says_where_the_rows_are_and_why_they_may_not_match():
-    values = compare.released_values()
+    values = compare.released_values(RELEASED)
     out = compare.compare(_rows(values), values, "mine", source="results/mine/runs.jsonl", caveat="random weights")
     assert all(
         r["note"].startswith("random weights, not expected to match") for r in out if r["id"].startswith("result:")

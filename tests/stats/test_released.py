@@ -12,6 +12,8 @@ import yaml
 from graftbench.stats import released
 from tests.conftest import ROOT
 
+RELEASED = ROOT / "paper" / "released.yaml"
+
 # What the paper's own numbers do not support (reported by `graftbench verify`, not hidden):
 FINDINGS = {
     "rank.spatial.perm_p_one_sided",  # 0.33 is the two-sided p; one-sided is 4/24 = 0.167
@@ -39,7 +41,7 @@ def test_cli_prints_the_full_claims_table_as_json():
 
 
 def test_claims_read_only_transcribed_values():
-    doc = released.load()
+    doc = released.load(RELEASED)
     used = {a for c in doc["claims"] for a in c["args"]}
     assert used <= set(doc["values"])
     # text numbers nothing is derived from here: compared with a paper-profile run instead
@@ -67,7 +69,7 @@ def _with(tmp_path, value_id, new):
     ],
 )
 def test_altering_one_released_cell_fails_only_its_dependent_claims(tmp_path, value_id, new):
-    base = {r.id: r.status for r in released.verify()}
+    base = {r.id: r.status for r in released.verify(RELEASED)}
     path = _with(tmp_path, value_id, new)
     after = {r.id: r.status for r in released.verify(path)}
     changed = {k for k in base if base[k] != after[k]}

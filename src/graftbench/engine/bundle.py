@@ -40,8 +40,13 @@ def _node_dir(root: Path, stage: str, cell_id: str | None) -> Path:
     return root / "nodes" / stage / (cell_id or "_")
 
 
-def export(ws, out: Path) -> dict:
-    """Write the bundle of the profile's fresh release nodes into `out`; returns its index."""
+def export(ws, out: Path, only: str | None = None) -> dict:
+    """Write the bundle of the profile's fresh release nodes into `out` (those matching `--only`,
+    if given); returns its index."""
+    from . import matrix as mx
+
+    only_sel = mx.parse_only(only)
+    mx.check_only(only_sel, [n.cell for ns in ws.nodes.values() for n in ns if n.cell])
     release = ws.pipeline.release
     stages = release.get("stages") or []
     if not stages:
@@ -51,6 +56,7 @@ def export(ws, out: Path) -> dict:
         raise ConfigError(str(out), "", "exists and is not empty", "give a new folder")
     done: dict[str, Manifest] = {}
     entries = ws.plan(stages)
+    entries = [e for e in entries if e.node.stage.name not in stages or mx.matches(e.node.cell, only_sel)]
     stale = [e.node.label for e in entries if e.node.stage.name in stages and e.state != "fresh"]
     if stale:
         raise ConfigError(
@@ -98,12 +104,15 @@ def export(ws, out: Path) -> dict:
         "inputs": {rel: sha256_file(ws.root / rel) for rel in inputs},
     }
     write_json_atomic(out / INDEX, index)
-    card = release.get("card")
-    if card:
-        from .config import _import_object
+    from .config import _import_object
 
-        fn = _import_object(card, [ws.root / "src", ws.root], ws.pipeline.path, "release.card")
-        write_text_atomic(out / "README.md", fn(rows=rows, profile=ws.profile.data, freeze=ws.freeze.data, index=index))
+    roots = [ws.root / "src", ws.root]
+    if release.get("card"):
+        card = _import_object(release["card"], roots, ws.pipeline.path, "release.card")
+        text = card(rows=rows, profile=ws.profile.data, freeze=ws.freeze.data, index=index)
+        write_text_atomic(out / "README.md", text)
+    if release.get("extra"):  # the study's own additions (e.g. each cell in another library's format)
+        _import_object(release["extra"], roots, ws.pipeline.path, "release.extra")(ws=ws, out=out, index=index)
     return index
 
 

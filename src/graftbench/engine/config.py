@@ -27,6 +27,7 @@ STAGE_FIELDS = {
     "matrix": str,  # name of a cell list under the profile's `matrix:`
     "publish": list,  # outputs copied to results/<profile>/ after each run
     "collect": list,  # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
+    "history": bool,  # the stage reads the manifests of every node upstream (ctx.history): compute spent
     "planned": bool,  # declared but not implemented yet: the run stops before it
 }
 PIPELINE_FIELDS = {
@@ -108,6 +109,7 @@ class StageSpec:
     matrix: str | None = None
     publish: tuple[str, ...] = ()
     collect: tuple[str, ...] = ()
+    history: bool = False
     planned: bool = False
 
     @property

@@ -47,6 +47,9 @@ class StageContext:
     scratch: Path | None = None  # survives a killed attempt (checkpoints); deleted once published
     from_release: bool = False  # an upstream node was taken from a release bundle (`run --heads`)
     notes: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # with `history: true` in pipeline.yaml: {node, stage, cell_id, exploratory, execution} of every
+    # node upstream, as their manifests recorded them (times, memory: measurements, not inputs)
+    history: list[dict] = dataclasses.field(default_factory=list)
 
     # ---- inputs --------------------------------------------------------------------------------
     def input(self, stage: str) -> Path:

@@ -23,13 +23,13 @@ def cell_id(cell: dict, axes: list[str]) -> str:
 
 
 def parse_only(spec: str | None) -> dict[str, set[str]]:
-    """``--only backbone=smolvla,seed=42`` -> {"backbone": {"smolvla"}, "seed": {"42"}} (| for alternatives)."""
+    """``--only a=x,b=1|2`` -> {"a": {"x"}, "b": {"1", "2"}} (| for alternatives)."""
     if not spec:
         return {}
     out: dict[str, set[str]] = {}
     for part in spec.split(","):
         if "=" not in part:
-            raise ConfigError("--only", part, "expected key=value", "e.g. --only encoder=siglip_base,seed=42")
+            raise ConfigError("--only", part, "expected axis=value", "e.g. --only axis=value,other=a|b")
         k, v = part.split("=", 1)
         out.setdefault(k.strip(), set()).update(x.strip() for x in v.split("|"))
     return out

@@ -565,6 +565,7 @@ class Workspace:
                 key=key,
                 store_root=self.store.root,
                 from_release=bool(comps.get("from_release")),
+                history=self._history(node, done) if node.stage.history else [],
                 scratch=self.store.root / "scratch" / key,
             )
             try:
@@ -627,6 +628,29 @@ class Workspace:
             shutil.rmtree(self.store.root / "scratch" / key, ignore_errors=True)
             print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)
             return manifest
+
+    def _history(self, node: Node, done: dict[str, Manifest]) -> list[dict]:
+        """Every node upstream of this one (transitively), with what its manifest recorded."""
+        out, todo, seen = [], [node], set()
+        while todo:
+            n = todo.pop()
+            for up in n.stage.needs:
+                for u in self.upstream(n, up):
+                    if u.label not in seen and u.label in done:
+                        seen.add(u.label)
+                        todo.append(u)
+                        m = done[u.label]
+                        out.append(
+                            {
+                                "node": u.label,
+                                "stage": u.stage.name,
+                                "cell_id": u.cell_id,
+                                "exploratory": m.exploratory,
+                                "execution": m.execution,
+                            }
+                        )
+        order = {name: i for i, name in enumerate(self.pipeline.order())}
+        return sorted(out, key=lambda h: (order[h["stage"]], h["node"]))
 
     def _upstream_artifacts(self, node: Node, done: dict[str, Manifest]) -> dict[str, list[Upstream]]:
         return {

@@ -8,7 +8,8 @@
              current freeze digest; the commits the rows came from
   data       the fetched data re-hashed against data_hashes/
 A smoke run is compared too, and fails the bands: its models are random-weight and its suites
-synthetic, so its numbers are not the paper's. The caller says so (`caveat`), and the rows carry it.
+synthetic, so its numbers are not the paper's. The caller says so (`caveat`, from
+`random_weights` of the profile), and the rows carry it.
 """
 
 from __future__ import annotations
@@ -51,8 +52,7 @@ def compare(
     to naming every profile but `paper` as not expected to match."""
     summary = cell_summary([r for r in rows if r["protocol"] == "P1"])
     released = released_cells(values)
-    if caveat is None:
-        caveat = "" if profile == "paper" else f"profile {profile}: random weights / synthetic suites"
+    caveat = caveat or ""
     note = f"{caveat}, not expected to match" if caveat else ""
     where = source or f"results/{profile}/runs.jsonl"
     out = []
@@ -155,5 +155,5 @@ def load_rows(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def released_values() -> dict[str, str]:
-    return rel.load()["values"]
+def released_values(path: Path) -> dict[str, str]:
+    return rel.load(path)["values"]

@@ -24,7 +24,6 @@ import yaml
 
 from .ranks import average_ranks, kendall, permutation_p, spearman
 
-DEFAULT = Path(__file__).resolve().parents[3] / "paper" / "released.yaml"
 MAX_CORNERS = 1 << 10
 
 
@@ -148,7 +147,7 @@ class Row:
         }
 
 
-def load(path: Path = DEFAULT) -> dict:
+def load(path: Path) -> dict:
     doc = yaml.safe_load(Path(path).read_text())
     values = {}
     for group in doc["values"].values():
@@ -285,7 +284,7 @@ def _compare(claim: dict, released: str, central: float, lo: float, hi: float) -
     return Row(claim["id"], claim["where"], released, shown, tol, "pass" if ok else "fail", note)
 
 
-def verify(path: Path = DEFAULT, values: dict[str, str] | None = None) -> list[Row]:
+def verify(path: Path, values: dict[str, str] | None = None) -> list[Row]:
     doc = load(path)
     vals = values if values is not None else doc["values"]
     return [evaluate_claim(c, vals) for c in doc["claims"]]
