@@ -19,7 +19,7 @@ from graftbench.backbones.base import GraftSpec
 from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import NATIVE
 from graftbench.recipe.cell import build_cell, device, features_of, load_data
-from graftbench.recipe.train import Recipe, fit, peak_memory_mb
+from graftbench.recipe.train import Recipe, fit_node
 
 PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 
@@ -42,18 +42,7 @@ def run(ctx: StageContext) -> None:
     dev = device()
     built = build_cell(cell, GraftSpec(protocol=PROTOCOL, grid=bcfg["pool_grid"]), bcfg, features, data.norm_stats, dev)
     built.policy.requires_grad_(True)
-    checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
-    fitted = fit(
-        built.policy,
-        built.preprocessor,
-        data.windows("train"),
-        recipe,
-        dev,
-        checkpoints,
-        progress=ctx.progress,
-        log=ctx.log,
-    )
-    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
+    fitted = fit_node(ctx, built, data, recipe, dev)
     from safetensors.torch import save_file
 
     # the whole state (buffers too); clones: safetensors refuses tensors that share storage (tied weights)

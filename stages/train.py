@@ -15,7 +15,7 @@ from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
 from graftbench.recipe import grid_cache, precision
 from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data
-from graftbench.recipe.train import Recipe, fit, peak_memory_mb, save_result
+from graftbench.recipe.train import Recipe, fit_node, save_result
 
 
 def cell_setup(ctx: StageContext):
@@ -54,20 +54,7 @@ def run(ctx: StageContext) -> None:
     recipe = Recipe.for_cell(
         ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict), int(ctx.cell["seed"]), prec
     )
-    checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
-    fitted = fit(
-        built.policy,
-        built.preprocessor,
-        data.windows("train"),
-        recipe,
-        dev,
-        checkpoints,
-        vision=built.vision,
-        grids=grids,
-        progress=ctx.progress,
-        log=ctx.log,
-    )
-    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=dev, **peak_memory_mb(dev))
+    fitted = fit_node(ctx, built, data, recipe, dev, vision=built.vision, grids=grids)
     save_result(
         built,
         ctx.out,

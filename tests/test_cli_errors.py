@@ -266,3 +266,30 @@ def test_inspect_a_corrupt_artifact(tmp_path):
     ws.store.verify = lambda k: (False, "changed ['run.mcap']")
     with pytest.raises(StoreError, match="fails verification: changed"):
         write_rrd(ws, CELL, None, None)
+
+
+# ---- trace, diff, export, run --heads ---------------------------------------------------------
+def test_trace_before_any_run_is_one_line(repo):
+    line = one_line(graftbench(repo, "trace"), 2)
+    assert "no run of profile 'smoke'" in line and "graftbench run --profile smoke" in line
+
+
+def test_diff_of_a_missing_results_log_is_one_line(repo):
+    line = one_line(graftbench(repo, "diff", str(repo / "a.jsonl"), str(repo / "b.jsonl")), 2)
+    assert "a.jsonl: results log not found" in line
+
+
+def test_diff_of_a_store_without_the_profile_is_one_line(repo, tmp_path):
+    (tmp_path / "objects").mkdir()
+    line = one_line(graftbench(repo, "diff", str(tmp_path), str(tmp_path)), 2)
+    assert "no artifacts of profile 'smoke' in this store" in line
+
+
+def test_export_before_the_heads_are_trained_is_one_line(repo, tmp_path):
+    line = one_line(graftbench(repo, "export", str(tmp_path / "bundle")), 2)
+    assert "release node(s) are not fresh" in line and "graftbench run backbone train" in line
+
+
+def test_run_with_a_folder_that_is_not_a_bundle_is_one_line(repo, tmp_path):
+    line = one_line(graftbench(repo, "run", "evaluate", "--heads", str(tmp_path), "--only", f"{CELL}"), 2)
+    assert "not a graftbench bundle" in line and "graftbench export" in line

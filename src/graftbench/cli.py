@@ -10,6 +10,7 @@ import os
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from .engine.errors import ConfigError, GraftbenchError
@@ -569,6 +570,10 @@ _OS_FIXES = {
 def main(argv: list[str] | None = None) -> int:
     """Every failure is one line on stderr and the exit code of its class (docs/errors.md);
     argparse's own usage errors keep argparse's message and exit code 2."""
+    # peft warns at import that transformers < 5.6 is deprecated: lerobot 0.6.1 pins the
+    # transformers it works with, so the warning is not the user's business (every worker inherits this)
+    os.environ.setdefault("PYTHONWARNINGS", "ignore::FutureWarning:peft.import_utils")
+    warnings.filterwarnings("ignore", category=FutureWarning, module="peft.import_utils")
     args = build_parser().parse_args(argv)
     try:
         args.overrides = parse_sets(getattr(args, "set", None))

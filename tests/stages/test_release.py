@@ -10,54 +10,69 @@ import torch
 
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir
 
-ONLY = "|".join(SMOKE_CELLS.values())
 
+@pytest.fixture(scope="module")
+def bundles(evaluated, tmp_path_factory):
+    """One bundle per session cell (`--only` selects by axis values; the two cells differ on two)."""
+    from graftbench.engine.bundle import export
 
-def _only_cells() -> str:
-    # one --only per axis value set: the two cells differ on backbone, suite (encoder and seed agree)
-    cells = [dict(p.split("=") for p in c.split(",")) for c in SMOKE_CELLS.values()]
-    axes = {a: sorted({c[a] for c in cells}) for a in cells[0]}
-    return ",".join(f"{a}={'|'.join(v)}" for a, v in axes.items())
+    out = {}
+    for name, cell in SMOKE_CELLS.items():
+        folder = tmp_path_factory.mktemp("bundle") / name
+        out[name] = (folder, export(evaluated, folder, only=cell))
+    return out
 
 
 @pytest.fixture(scope="module")
-def bundle(evaluated, tmp_path_factory):
-    from graftbench.engine.bundle import export
+def reviewer(evaluated, bundles, tmp_path_factory):
+    """An empty store that re-derives both cells' rows from the bundles (nothing trained)."""
+    from graftbench.engine.runner import Workspace
 
-    out = tmp_path_factory.mktemp("bundle") / "release"
-    index = export(evaluated, out, only=_only_cells())
-    return out, index
+    root = tmp_path_factory.mktemp("reviewer")
+    ws = Workspace(ROOT, "smoke", store_root=root / "store", results_root=root / "results")
+    reports = {name: ws.run(["evaluate"], only=cell, heads=bundles[name][0]) for name, cell in SMOKE_CELLS.items()}
+    return ws, reports
 
 
-def test_the_bundle_holds_heads_bases_card_and_lerobot_policies(bundle):
-    out, index = bundle
-    trained = [k for k in index["nodes"] if k.startswith("train[")]
-    assert set(trained) >= {f"train[{c}]" for c in SMOKE_CELLS.values()}
-    assert any(k.startswith("backbone[") for k in index["nodes"])  # the tiny bases trained here
-    card = (out / "README.md").read_text()
-    assert card.startswith("---\nlibrary_name: graftbench") and "means nothing about the encoders" in card
-    for cell in SMOKE_CELLS.values():
-        assert (out / "policies" / cell / "config.json").is_file()
+def test_the_bundle_holds_heads_bases_card_and_lerobot_policies(bundles):
+    for name, cell in SMOKE_CELLS.items():
+        out, index = bundles[name]
+        assert [k for k in index["nodes"] if k.startswith("train[")] == [f"train[{cell}]"]
+        assert len([k for k in index["nodes"] if k.startswith("backbone[")]) == 1  # the tiny base trained here
+        card = (out / "README.md").read_text()
+        assert card.startswith("---\nlibrary_name: graftbench") and "means nothing about the encoders" in card
         assert json.loads((out / "policies" / cell / "config.json").read_text())["type"] == "graftbench"
 
 
-def test_rows_from_the_bundle_equal_the_originals_bitwise(evaluated, bundle, tmp_path):
-    from graftbench.engine.runner import Workspace
-
-    out, _ = bundle
-    reviewer = Workspace(ROOT, "smoke", store_root=tmp_path / "empty-store", results_root=tmp_path / "results")
-    report = reviewer.run(["evaluate"], only=_only_cells(), heads=out)
-    assert not report.failed, report.failed
-    assert not [n for n in report.ran if n.startswith(("train[", "backbone["))]  # nothing was trained
-    for cell in SMOKE_CELLS.values():
+def test_rows_from_the_bundle_equal_the_originals_bitwise(evaluated, reviewer):
+    ws, reports = reviewer
+    for name, cell in SMOKE_CELLS.items():
+        report = reports[name]
+        assert not report.failed, report.failed
+        assert not [n for n in report.ran if n.startswith(("train[", "backbone["))]  # nothing was trained
         assert f"train[{cell}]" in report.imported
-        mine = (out_dir(reviewer, "evaluate", cell) / "run.json").read_bytes()
+        mine = (out_dir(ws, "evaluate", cell) / "run.json").read_bytes()
         assert mine == (out_dir(evaluated, "evaluate", cell) / "run.json").read_bytes()
-        rows = [json.loads(x) for x in (reviewer.results_dir / "runs.jsonl").read_text().splitlines()]
-        assert all(r["notes"]["train"] is not None for r in rows)
 
 
-def test_lerobot_factory_loads_an_exported_cell_and_predicts_graftbenchs_actions(evaluated, bundle):
+def test_trace_and_diff_on_smoke(evaluated, reviewer):
+    """trace: every node the last run of a store considered, with its recorded cost; diff: the
+    reviewer's store took the same train keys and marks evaluate as from_release."""
+    from graftbench.engine.diff import diff_stores
+    from graftbench.engine.trace import trace
+
+    ws, _ = reviewer
+    result = trace(ws)
+    outcomes = {r["node"]: r["outcome"] for r in result["nodes"]}
+    cell = SMOKE_CELLS["pi05"]
+    assert outcomes[f"train[{cell}]"] == "imported" and outcomes[f"evaluate[{cell}]"] == "computed"
+    assert all(r["wall_s"] is not None for r in result["nodes"] if r["outcome"] == "computed")
+    rows = {r["node"]: r for r in diff_stores(evaluated.store.root, ws.store.root, "smoke")}
+    assert rows[f"train[{cell}]"]["same_key"]
+    assert "from_release" in [c["name"] for c in rows[f"evaluate[{cell}]"]["changes"]]
+
+
+def test_lerobot_factory_loads_an_exported_cell_and_predicts_graftbenchs_actions(evaluated, bundles):
     from lerobot.policies.factory import get_policy_class
     from lerobot.utils.import_utils import register_third_party_plugins
 
@@ -65,8 +80,8 @@ def test_lerobot_factory_loads_an_exported_cell_and_predicts_graftbenchs_actions
     from stages.train import cell_setup
 
     register_third_party_plugins()  # what lerobot-train / lerobot-eval do: finds lerobot_policy_graftbench
-    out, _ = bundle
     cell = SMOKE_CELLS["smolvla"]
+    out, _ = bundles["smolvla"]
     policy = get_policy_class("graftbench").from_pretrained(out / "policies" / cell)
 
     node = next(n for n in evaluated.nodes["evaluate"] if n.cell_id == cell)

@@ -17,6 +17,19 @@ class Features:
     chunk: int
     image_size: int = 224  # what the frame cache serves
 
+    def policy_config(self, device: str, **image) -> dict:
+        """The lerobot config values every backbone takes from the features (and its own image
+        setting, e.g. `image_resolution`)."""
+        inputs, outputs = self.policy_features()
+        return {
+            "device": device,
+            "chunk_size": self.chunk,
+            "n_action_steps": self.chunk,
+            "input_features": inputs,
+            "output_features": outputs,
+            **image,
+        }
+
     def policy_features(self):
         from lerobot.configs import FeatureType, PolicyFeature
 

@@ -75,6 +75,14 @@ def _check_type(file: Path, field: str, value: Any, expected: type) -> None:
         raise ConfigError(file, field, f"must be {_type_name(expected)}, got {type(value).__name__} {value!r}")
 
 
+def _check_fields(file: Path, data: dict, fields: dict[str, type], unknown: str) -> None:
+    """Every top-level key known, each of its declared type."""
+    for key, value in data.items():
+        if key not in fields:
+            raise ConfigError(file, key, unknown, f"known keys: {sorted(fields)}")
+        _check_type(file, key, value, fields[key])
+
+
 def get_path(data: dict, dotted: str, file: Path | str = "", field: str = "") -> Any:
     """Value at a dotted key ("train.optimizer.lr"); a missing key is a ConfigError naming it."""
     node: Any = data
@@ -166,10 +174,7 @@ class Pipeline:
 
 def load_pipeline(path: Path) -> Pipeline:
     data = _load_yaml(path)
-    for key, value in data.items():
-        if key not in PIPELINE_FIELDS:
-            raise ConfigError(path, key, "unknown top-level key", f"known keys: {sorted(PIPELINE_FIELDS)}")
-        _check_type(path, key, value, PIPELINE_FIELDS[key])
+    _check_fields(path, data, PIPELINE_FIELDS, "unknown top-level key")
     settings = {}
     for key, spec in (data.get("settings") or {}).items():
         if not isinstance(spec, dict) or set(spec) - {"may_change_bits", "why"}:
@@ -368,10 +373,7 @@ class Freeze:
 
 def load_freeze(path: Path) -> Freeze:
     data = _load_yaml(path)
-    for key, value in data.items():
-        if key not in FREEZE_FIELDS:
-            raise ConfigError(path, key, "unknown key", f"known keys: {sorted(FREEZE_FIELDS)}")
-        _check_type(path, key, value, FREEZE_FIELDS[key])
+    _check_fields(path, data, FREEZE_FIELDS, "unknown key")
     for key in ("axes", "registered_by", "default", "protocols"):
         if key not in data:
             raise ConfigError(path, key, "missing", "the pre-registration must declare it")

@@ -56,7 +56,7 @@ def diff_components(a: dict, b: dict) -> list[dict]:
     for kind in ("params", "files", "code", "inputs"):
         for name, old, new in diff_values(a.get(kind) or {}, b.get(kind) or {}):
             out.append({"kind": kind, "name": name, "old": old, "new": new})
-    for kind in ("freeze", "exploratory", "cell"):
+    for kind in ("freeze", "exploratory", "from_release", "cell"):
         if a.get(kind) != b.get(kind):
             out.append({"kind": kind, "name": kind, "old": a.get(kind), "new": b.get(kind)})
     return out

@@ -60,37 +60,39 @@ def verify_settings(ws) -> list[dict]:
     rows = []
     for dest, path, lines in _collected_logs(ws):
         envs = sorted({r["environment_digest"] for r in lines if r.get("environment_digest")})
-        mixed = len(envs) > 1
         rows.append(
-            {
-                "id": f"environment:{dest}",
-                "where": str(path),
-                "status": "fail" if mixed else "pass",
-                "detail": (
+            _one_value_row(
+                f"environment:{dest}",
+                path,
+                envs,
+                (
                     f"rows come from {len(envs)} environments ({', '.join(e[:10] for e in envs)}); "
                     f"`graftbench diff STORE_A STORE_B` names what differs"
-                )
-                if mixed
-                else f"{len(lines)} rows, one environment",
-            }
+                ),
+                f"{len(lines)} rows, one environment",
+            )
         )
         for setting in risky:
             values = sorted({json.dumps(r["settings"][setting]) for r in lines if setting in r.get("settings", {})})
-            mixed = len(values) > 1
             rows.append(
-                {
-                    "id": f"settings:{dest}:{setting}",
-                    "where": str(path),
-                    "status": "fail" if mixed else "pass",
-                    "detail": (
-                        f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the "
-                        f"last bits; re-run the cells with one value (--set {setting}=...)"
-                    )
-                    if mixed
-                    else f"{len(lines)} rows, {setting} = {values[0] if values else '-'}",
-                }
+                _one_value_row(
+                    f"settings:{dest}:{setting}",
+                    path,
+                    values,
+                    (
+                        f"rows mix {setting} = {', '.join(values)}: on CPU these can differ in the last bits; "
+                        f"re-run the cells with one value (--set {setting}=...)"
+                    ),
+                    f"{len(lines)} rows, {setting} = {values[0] if values else '-'}",
+                )
             )
     return rows
+
+
+def _one_value_row(check: str, path, values: list, mixed: str, single: str) -> dict:
+    """A check that passes when the rows agree on one value."""
+    fail = len(values) > 1
+    return {"id": check, "where": str(path), "status": "fail" if fail else "pass", "detail": mixed if fail else single}
 
 
 def _collected_logs(ws):

@@ -276,3 +276,23 @@ def load_trained(built, train_dir: Path) -> None:
         )
     for name, value in state.items():
         params[name].data.copy_(value.to(params[name].device))
+
+
+def fit_node(ctx, built, data, recipe: Recipe, device: str, **kwargs) -> Fitted:
+    """`fit` on a stage node's training windows: checkpoints in the node's scratch folder (a
+    killed run resumes), progress and log through the node's context, and what the run cost
+    (wall time, resume point, device, peak memory) as the node's notes, not in its outputs."""
+    checkpoints = ctx.scratch / "checkpoints" if ctx.scratch is not None else None
+    fitted = fit(
+        built.policy,
+        built.preprocessor,
+        data.windows("train"),
+        recipe,
+        device,
+        checkpoints,
+        progress=ctx.progress,
+        log=ctx.log,
+        **kwargs,
+    )
+    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=device, **peak_memory_mb(device))
+    return fitted

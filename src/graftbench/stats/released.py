@@ -207,6 +207,19 @@ def arithmetic(expr: str) -> float:
     return ev(ast.parse(str(expr), mode="eval"))
 
 
+def _exact(claim: dict, released: str, got: str) -> Row:
+    """A claim whose recomputed value is a name or an order: it matches or it does not."""
+    return Row(
+        claim["id"],
+        claim["where"],
+        released,
+        got,
+        "exact",
+        "pass" if got == released else "fail",
+        claim.get("note", ""),
+    )
+
+
 def evaluate_claim(claim: dict, values: dict[str, str]) -> Row:
     fn = claim["fn"]
     released = str(claim["released"])
@@ -220,37 +233,13 @@ def evaluate_claim(claim: dict, values: dict[str, str]) -> Row:
     if fn in ("argmin", "argmax"):
         xs = [p.value for p in printed]
         got = _arg_pick(claim, xs, min if fn == "argmin" else max)
-        return Row(
-            claim["id"],
-            claim["where"],
-            released,
-            got,
-            "exact",
-            "pass" if got == released else "fail",
-            claim.get("note", ""),
-        )
+        return _exact(claim, released, got)
     if fn == "order":
         got = _names_order(claim, [p.value for p in printed])
-        return Row(
-            claim["id"],
-            claim["where"],
-            released,
-            got,
-            "exact",
-            "pass" if got == released else "fail",
-            claim.get("note", ""),
-        )
+        return _exact(claim, released, got)
     central = FUNCS[fn](*[p.value for p in printed])
     if isinstance(central, str):
-        return Row(
-            claim["id"],
-            claim["where"],
-            released,
-            central,
-            "exact",
-            "pass" if central == released else "fail",
-            claim.get("note", ""),
-        )
+        return _exact(claim, released, central)
     inexact = [i for i, p in enumerate(printed) if p.half_ulp > 0]
     lo = hi = central
     if len(inexact) and 2 ** len(inexact) <= MAX_CORNERS:

@@ -19,15 +19,7 @@ def build(variant: str, graft, features: Features, norm_stats=None, device: str 
     from lerobot.policies.pi05 import PI05Config, make_pi05_pre_post_processors
 
     spec = GraftSpec.from_dict(graft)
-    inputs, outputs = features.policy_features()
-    common = {
-        "device": device,
-        "chunk_size": features.chunk,
-        "n_action_steps": features.chunk,
-        "image_resolution": (RESOLUTION, RESOLUTION),
-        "input_features": inputs,
-        "output_features": outputs,
-    }
+    common = features.policy_config(device, image_resolution=(RESOLUTION, RESOLUTION))
     tiny = variant == "tiny"
     with tiny_pi05() if tiny else contextlib.nullcontext():
         local = (

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+
 from ..base import Built, GraftSpec, construct
 from ..features import Features, norm_stats_tensors
 from .configuration import RELEASED, VARIANTS, native_resolution, vlm_dir
@@ -16,22 +19,17 @@ def build(variant: str, graft, features: Features, norm_stats=None, device: str 
     from lerobot.policies.smolvla import SmolVLAConfig, make_smolvla_pre_post_processors
 
     spec = GraftSpec.from_dict(graft)
-    inputs, outputs = features.policy_features()
     side = UNIFIED_RESOLUTION if spec.uses_candidate_encoder else native_resolution(variant)
-    common = {
-        "device": device,
-        "chunk_size": features.chunk,
-        "n_action_steps": features.chunk,
-        "resize_imgs_with_padding": (side, side),
-        "input_features": inputs,
-        "output_features": outputs,
-    }
+    common = features.policy_config(device, resize_imgs_with_padding=(side, side))
     local = (
         SmolVLAConfig(vlm_model_name=str(vlm_dir(variant)), load_vlm_weights=False, **common)
         if variant in VARIANTS
         else None
     )
-    policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
+    # lerobot prints "Reducing the number of VLM layers to N" for every policy it builds: the
+    # configured depth, not news to the user, once per cell and worker
+    with contextlib.redirect_stdout(io.StringIO()):
+        policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
     pre, post = make_smolvla_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)
 
