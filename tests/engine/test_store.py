@@ -161,8 +161,19 @@ def test_ctrl_c_during_a_node_says_where_and_that_a_rerun_resumes(toy):
     prof["slow"]["seconds"] = 30.0
     toy.set_profile(prof)
     env = dict(__import__("os").environ, PYTHONPATH=str(toy.root))
-    cmd = [sys.executable, "-m", "graftbench.cli", "run", "slow", "--profile", "toy", "--store", str(toy.store),
-           "--results", str(toy.root / "results")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "graftbench.cli",
+        "run",
+        "slow",
+        "--profile",
+        "toy",
+        "--store",
+        str(toy.store),
+        "--results",
+        str(toy.root / "results"),
+    ]
     proc = subprocess.Popen(cmd, cwd=toy.root, env=env, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while "slow" not in toy.executions() and time.time() < deadline:
@@ -176,12 +187,15 @@ def test_ctrl_c_during_a_node_says_where_and_that_a_rerun_resumes(toy):
 
 
 def test_a_full_disk_during_a_node_is_one_line_and_publishes_nothing(toy):
-    toy.write("toystages/slow.py", """
+    toy.write(
+        "toystages/slow.py",
+        """
         import errno
 
         def run(ctx):
             raise OSError(errno.ENOSPC, "No space left on device", str(ctx.out / "done.txt"))
-        """)
+        """,
+    )
     proc = toy.cli("run", "slow")
     assert proc.returncode == 4 and "No space left on device; nothing of this node was published" in proc.stderr
     assert "Traceback" not in proc.stderr and toy.states()["slow"][0] == "missing"
