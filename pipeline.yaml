@@ -22,6 +22,10 @@ settings:
   train.checkpoint_every: {may_change_bits: false, why: a resumed run draws the same batches (recipe/train.py)}
   features.threads: {may_change_bits: true, why: intra-op thread count changes float reduction order}
 
+# Checks `graftbench run` makes before doing anything: every remote input of the profile locked
+# to a commit (data_hashes/<profile>.lock.json, written by `graftbench lock`).
+preflight: [graftbench.lock:preflight]
+
 # What a release bundle holds (`graftbench export`) and `graftbench run --heads DIR` takes from one:
 # the trained heads, and the bases trained here (the smoke profile's; the paper's come from the hub).
 release:

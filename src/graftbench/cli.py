@@ -357,6 +357,23 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_lock(args) -> int:
+    """Every remote input of the profile at a commit, with per-file digests (data_hashes/<profile>.lock.json)."""
+    from . import lock
+
+    ws = _workspace(args)
+    doc = lock.lock(
+        ws.profile.data,
+        ws.profile.name,
+        ws.root,
+        hf_home=Path(args.from_cache) if args.from_cache else None,
+        log=lambda msg: print(msg, file=sys.stderr),
+    )
+    path = lock.lock_path(ws.root, ws.profile.name)
+    print(f"{path}: {len(doc['inputs'])} remote inputs locked; commit it", file=sys.stderr)
+    return 0
+
+
 def cmd_trace(args) -> int:
     """Where the time went in the profile's last run, from manifests only."""
     from .engine import trace as tr
@@ -527,6 +544,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("out", help="a new folder")
     e.add_argument("--only", help="only the release nodes of matching cells (key=val[,key=val]; 'a|b')")
     e.set_defaults(func=cmd_export)
+
+    lk = sub.add_parser(
+        "lock", parents=[common], help="lock every remote input of the profile to a commit + file digests"
+    )
+    lk.add_argument("--from-cache", metavar="HF_HOME", help="resolve from a local hub cache folder instead of the hub")
+    lk.set_defaults(func=cmd_lock)
 
     t = sub.add_parser("trace", parents=[common], help="where the time went in the last run (from manifests only)")
     fmt = t.add_mutually_exclusive_group()

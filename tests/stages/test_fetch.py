@@ -127,7 +127,10 @@ def test_changed_generation_params_are_refused(tmp_path):
     assert "generation parameters" in report.failed["fetch"] and "hash-data" in report.failed["fetch"]
 
 
-def test_paper_profile_refuses_unpinned_datasets_before_downloading(tmp_path):
+def test_paper_profile_refuses_unlocked_inputs_before_downloading(tmp_path):
+    from graftbench.engine.errors import ConfigError
+
     ws = Workspace(ROOT, "paper", store_root=tmp_path / "store")
-    report = ws.run(["fetch"])
-    assert "revision: not pinned" in report.failed["fetch"]
+    with pytest.raises(ConfigError, match="graftbench lock --profile paper"):
+        ws.run(["fetch"])
+    assert not list((tmp_path / "store" / "objects").iterdir())

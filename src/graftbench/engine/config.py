@@ -36,6 +36,7 @@ PIPELINE_FIELDS = {
     "settings": dict,  # dotted profile key -> {may_change_bits: bool}: recorded, never in a key
     "stamp_libraries": list,  # distributions whose versions every manifest records
     "profile_schema": str,  # "package.module:Class", the typed dataclass every profile must match
+    "preflight": list,  # "module:function"s called with the workspace before a run does anything
     "release": dict,  # stages: what `export` bundles and `run --heads` takes; card: module:function
 }
 PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
@@ -133,6 +134,7 @@ class Pipeline:
     stamp_libraries: tuple[str, ...] = ()
     profile_schema: str | None = None
     release: dict = dataclasses.field(default_factory=dict)
+    preflight: tuple[str, ...] = ()
 
     def order(self) -> list[str]:
         """Stages in dependency order (declaration order breaks ties). Cycles are rejected at load."""
@@ -212,6 +214,7 @@ def load_pipeline(path: Path) -> Pipeline:
         stamp_libraries=tuple(data.get("stamp_libraries") or ()),
         profile_schema=data.get("profile_schema"),
         release=data.get("release") or {},
+        preflight=tuple(data.get("preflight") or ()),
     )
 
 

@@ -335,6 +335,8 @@ class Workspace:
                 raise ConfigError(
                     self.pipeline.path, f"stages.{name}", "no such stage", f"stages are {list(self.pipeline.stages)}"
                 )
+        for check in self.pipeline.preflight:  # e.g. the input lock: refuse before any work
+            _load_object(check, self.root, f"preflight[{check}]")(self)
         self.store.clean_tmp()
         only_sel = mx.parse_only(only)
         mx.check_only(only_sel, [n.cell for ns in self.nodes.values() for n in ns if n.cell])
@@ -768,6 +770,12 @@ def _param_diff(a, b, prefix: str = "") -> list[str]:
                 out.extend(_param_diff(a.get(k), b.get(k), f"{prefix}.{k}"))
         return out
     return [prefix]
+
+
+def _load_object(entry: str, root: Path, field: str):
+    from .config import _import_object
+
+    return _import_object(entry, [root / "src", root], root / "pipeline.yaml", field)
 
 
 def _load_entry(spec: StageSpec, root: Path):
