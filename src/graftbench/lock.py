@@ -39,10 +39,8 @@ def lock_path(root: Path, profile: str) -> Path:
 
 
 def remote_inputs(profile: dict) -> list[RemoteInput]:
-    """The profile's direct remote inputs (what they load in turn is found while locking)."""
-    from .backbones import is_local_variant
-    from .graft.encoders import ENCODERS
-
+    """The profile's direct remote inputs (what they load in turn is found while locking).
+    Cheap for a profile without any (every run calls it): nothing heavy is imported then."""
     out = [
         RemoteInput(s["repo_id"], "dataset", f"data.suites.{name}")
         for name, s in profile["data"]["suites"].items()
@@ -50,11 +48,15 @@ def remote_inputs(profile: dict) -> list[RemoteInput]:
     ]
     for name, cfg in profile["backbones"].items():
         variant = cfg["variant"]
-        if not is_local_variant(name, variant) and not Path(variant).exists():
+        if "/" in variant and not Path(variant).exists():  # a hub id ("org/name"), not a local variant or folder
             out.append(RemoteInput(variant, "model", f"backbones.{name}"))
-    for name, cfg in profile["encoders"].items():
-        if name in ENCODERS and cfg.get("pretrained") and not cfg.get("weights_file"):
-            out.append(RemoteInput(_timm_hub_id(ENCODERS[name].timm_id), "model", f"encoders.{name}"))
+    wanted = [n for n, cfg in profile["encoders"].items() if cfg.get("pretrained") and not cfg.get("weights_file")]
+    if wanted:
+        from .graft.encoders import ENCODERS
+
+        for name in wanted:
+            if name in ENCODERS:
+                out.append(RemoteInput(_timm_hub_id(ENCODERS[name].timm_id), "model", f"encoders.{name}"))
     return out
 
 

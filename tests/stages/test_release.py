@@ -68,7 +68,10 @@ def test_trace_and_diff_on_smoke(evaluated, reviewer):
     assert outcomes[f"train[{cell}]"] == "imported" and outcomes[f"evaluate[{cell}]"] == "computed"
     assert all(r["wall_s"] is not None for r in result["nodes"] if r["outcome"] == "computed")
     rows = {r["node"]: r for r in diff_stores(evaluated.store.root, ws.store.root, "smoke")}
-    assert rows[f"train[{cell}]"]["same_key"]
+    # the imported head's key differs from the original's only in being labelled from_release (its
+    # base came from the bundle too); what it was trained from -- params, code, freeze -- is the same
+    train = [c for c in rows[f"train[{cell}]"]["changes"] if c["kind"] != "library"]
+    assert [c["name"] for c in train if c["kind"] != "inputs"] == ["from_release"]
     assert "from_release" in [c["name"] for c in rows[f"evaluate[{cell}]"]["changes"]]
 
 
