@@ -83,13 +83,13 @@ def lerobot_policies(ws, out, index: dict) -> None:
     out = Path(out)
     profile = ws.profile
     nodes = index["nodes"]
+    split = ws.store.out_dir(ws.store.read_ref(profile.name, "split", None)["key"])  # norm_stats/<suite>.json
     for label, item in nodes.items():
         if item["stage"] != "train":
             continue
         folder = out / item["folder"]
         cell = next(n.cell for n in ws.nodes["train"] if n.label == label)
-        split = ws.store.read_ref(profile.name, "split", None)
-        norm_stats = json.loads((ws.store.out_dir(split["key"]) / "norm_stats" / f"{cell['suite']}.json").read_text())
+        norm_stats = json.loads((split / "norm_stats" / f"{cell['suite']}.json").read_text())
         feats = profile.get("data.features")
         features = {
             "cameras": list(feats["cameras"]),

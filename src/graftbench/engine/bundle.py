@@ -84,7 +84,7 @@ def export(ws, out: Path, only: str | None = None) -> dict:
             "outputs": manifest.outputs,
         }
     rows = []
-    for dest, path in _collected(ws):
+    for dest, path in ws.collected_logs():
         target = out / "results" / dest
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, target)
@@ -114,14 +114,6 @@ def export(ws, out: Path, only: str | None = None) -> dict:
     if release.get("extra"):  # the study's own additions (e.g. each cell in another library's format)
         _import_object(release["extra"], roots, ws.pipeline.path, "release.extra")(ws=ws, out=out, index=index)
     return index
-
-
-def _collected(ws):
-    for spec in ws.pipeline.stages.values():
-        for item in spec.collect:
-            dest = item.split(":", 1)[1] if ":" in item else item + "l"
-            if (ws.results_dir / dest).is_file():
-                yield dest, ws.results_dir / dest
 
 
 def _glob(root: Path, patterns) -> list[str]:

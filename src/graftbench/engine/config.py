@@ -125,6 +125,11 @@ class StageSpec:
     def module(self) -> str:
         return self.entry.split(":", 1)[0]
 
+    @property
+    def collected(self) -> list[tuple[str, str]]:
+        """[(cell file, results file)] of `collect` ("run.json:runs.jsonl"; "x.json" -> "x.jsonl")."""
+        return [tuple(item.split(":", 1)) if ":" in item else (item, item + "l") for item in self.collect]
+
 
 @dataclasses.dataclass
 class Pipeline:

@@ -514,8 +514,7 @@ class Workspace:
         for spec in self.pipeline.stages.values():
             if spec.name not in ran_stages:
                 continue  # a run that did not consider this stage leaves its view as it was
-            for item in spec.collect:
-                src, dest = item.split(":", 1) if ":" in item else (item, item + "l")
+            for src, dest in spec.collected:
                 targets.setdefault(dest, []).append((spec.name, src))
         for dest, sources in targets.items():
             lines = []
@@ -680,6 +679,13 @@ class Workspace:
             shutil.copyfile(src, tmp)  # a copy, not the bytes in memory: a report PDF can be large
             os.replace(tmp, dest)
         self._index[node.label] = str(self.store.out_dir(key))
+
+    def collected_logs(self):
+        """(name, path) of every published results log of this profile (the `collect` views)."""
+        for spec in self.pipeline.stages.values():
+            for _, dest in spec.collected:
+                if (self.results_dir / dest).is_file():
+                    yield dest, self.results_dir / dest
 
     def _write_index(self) -> None:
         """results/<profile>/artifacts.json: node -> store folder, merged with what was there."""

@@ -97,10 +97,6 @@ def _one_value_row(check: str, path, values: list, mixed: str, single: str) -> d
 
 def _collected_logs(ws):
     """(name, path, rows) of every results log the pipeline collects and this profile has."""
-    for spec in ws.pipeline.stages.values():
-        for item in spec.collect:
-            dest = item.split(":", 1)[1] if ":" in item else item + "l"
-            path = ws.results_dir / dest
-            if path.is_file():
-                rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-                yield dest, path, [r for r in rows if isinstance(r, dict)]
+    for dest, path in ws.collected_logs():
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        yield dest, path, [r for r in rows if isinstance(r, dict)]
