@@ -8,6 +8,8 @@
 #   outputs  files the stage must write (checked before anything is published)
 #   matrix   name of a cell list under the profile's `matrix:`; one cache entry per cell
 #   publish  outputs copied to results/<profile>/ (stable paths for people and scripts)
+#   estimate module:function(cell, params) -> expected seconds of a node the store has no time for
+#            yet (the progress line's ETA, and which ready node starts first: the longest path)
 #   planned  declared, not implemented yet: `graftbench run` stops before it and says so
 version: 1
 
@@ -73,6 +75,7 @@ stages:
     needs: [split, frames]
     params: ["backbones.{backbone}", data.features, frames.size, train.threads]
     matrix: bases
+    estimate: stages.backbone:estimate_s
     outputs: [base.json]
 
   train:
@@ -81,6 +84,7 @@ stages:
     needs: [split, frames, features, backbone]
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     matrix: runs
+    estimate: stages.train:estimate_s
     outputs: [trainable.safetensors, graft.json, train.json]
 
   evaluate:

@@ -1,9 +1,12 @@
-"""Whole smoke matrix wall time, from an empty store: `graftbench run evaluate --profile smoke`.
+"""The whole smoke DAG from an empty store: `graftbench run --profile smoke` to report.pdf.
 
-Every stage up to evaluate (fetch, split, frames, 8 feature caches, 4 tiny bases, 70 train and
-70 evaluate cells) runs in a fresh temporary store, with the profile's local workers (2 on the
-smoke profile: one per core, one thread each). Prints the wall time per stage (from the store's
-manifests) and ends with `RESULT smoke_matrix_s=... cells=...`.
+Every stage (fetch, split, frames, 8 feature caches, 4 tiny bases, 70 train and 70 evaluate
+cells, controls, latency, stats, resources, the PDF) runs in a fresh temporary store with the
+profile's local workers (2 on the smoke profile: one per core, one thread each). Prints the node
+time per stage (from the store's manifests), the smoke signal (controls.json: on each backbone
+the spatial suite's zero-image and shuffled-image cells worse than SigLIP P1, and the object
+suite's shuffle gap smaller than the spatial one), and ends with
+`RESULT smoke_matrix_s=... cells=... signal=ok|lost ...` (target: smoke_matrix_s <= 480 on 2 cores).
 """
 
 from __future__ import annotations
@@ -19,6 +22,23 @@ from collections import defaultdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 480.0
+
+
+def signal(controls: dict) -> tuple[bool, list[str]]:
+    """(criterion holds, one line per backbone) from controls.json's gaps."""
+    gaps, ok, lines = controls["gaps"], True, []
+    for backbone in sorted({key.split("/")[0] for key in gaps}):
+        spatial, obj = gaps.get(f"{backbone}/spatial", {}), gaps.get(f"{backbone}/object", {})
+        zs, ss, so = spatial.get("vision_gap"), spatial.get("shuffle_gap"), obj.get("shuffle_gap")
+        holds = None not in (zs, ss, so) and zs > 0 and ss > 0 and so < ss
+        ok = ok and holds
+        shown = [f"{g:+.1%}" if g is not None else "n/a" for g in (zs, ss, so)]
+        lines.append(
+            f"{backbone}: spatial zero {shown[0]}, shuffled {shown[1]}; object shuffled {shown[2]}"
+            f" -> {'holds' if holds else 'LOST'}"
+        )
+    return ok, lines
 
 
 def main() -> None:
@@ -28,8 +48,9 @@ def main() -> None:
     ap.add_argument("--store", help="store to fill (default: a fresh temporary folder)")
     a = ap.parse_args()
     store = Path(a.store or tempfile.mkdtemp(prefix="graftbench-bench-"))
-    env = dict(os.environ, GRAFTBENCH_RESULTS=str(store / "results"))
-    cmd = [sys.executable, "-m", "graftbench.cli", "run", "evaluate", "--profile", a.profile, "--store", str(store)]
+    results = store / "results"
+    env = dict(os.environ, GRAFTBENCH_RESULTS=str(results))
+    cmd = [sys.executable, "-m", "graftbench.cli", "run", "--profile", a.profile, "--store", str(store), "--quiet"]
     if a.workers:
         cmd += ["--workers", str(a.workers)]
     t0 = time.perf_counter()
@@ -43,8 +64,19 @@ def main() -> None:
         per_stage[m["stage"]].append(m["execution"]["wall_s"])
     for stage, times in sorted(per_stage.items(), key=lambda kv: -sum(kv[1])):
         print(f"{stage:<10} {len(times):>3} node(s)  {sum(times):8.1f} s summed  (max {max(times):.1f} s)")
+    summed = sum(sum(t) for t in per_stage.values())
+    print(f"node time summed {summed:.1f} s over {a.workers or 'the profile'} worker(s): wall {wall:.1f} s")
+    ok, lines = signal(json.loads((results / a.profile / "controls.json").read_text()))
+    print("smoke signal (gap = control / SigLIP P1 - 1, val_mse, seed 42):")
+    for line in lines:
+        print("  " + line)
+    report = results / a.profile / "report.pdf"
     cells = len(per_stage.get("evaluate", []))
-    print(f"RESULT smoke_matrix_s={wall:.1f} cells={cells} workers={a.workers or 'profile'} cpus={os.cpu_count()}")
+    print(
+        f"RESULT smoke_matrix_s={wall:.1f} cells={cells} node_s={summed:.1f} signal={'ok' if ok else 'lost'} "
+        f"report={'yes' if report.is_file() else 'no'} workers={a.workers or 'profile'} cpus={os.cpu_count()} "
+        f"target_s={TARGET_S:.0f}"
+    )
 
 
 if __name__ == "__main__":

@@ -24,6 +24,13 @@ from graftbench.recipe.train import Recipe, fit_node
 PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 
 
+def estimate_s(cell: dict, params: dict) -> float:
+    """Expected seconds (pipeline.yaml `estimate`): a native training step of a tiny base costs
+    about 25 ms per sample on one CPU thread; a released base costs nothing here."""
+    pretrain = params.get(f"backbones.{cell.get('backbone')}", {}).get("pretrain") or {}
+    return 1.0 + pretrain.get("steps", 0) * pretrain.get("batch", 8) * 0.025
+
+
 def run(ctx: StageContext) -> None:
     torch.set_num_threads(ctx.p("train.threads", int))
     name, suite = ctx.cell["backbone"], ctx.cell["suite"]

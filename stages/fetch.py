@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from graftbench.atomic import write_json_atomic
@@ -31,12 +32,19 @@ def run(ctx: StageContext) -> None:
     expected = ctx.p("data.features", dict)
     source = ctx.p("data.source")
     index, read_from = {}, {}
+    # synthetic suites are generated in child processes: all of them at once, then checked in order
+    with ThreadPoolExecutor(max_workers=max(1, len(suites))) as pool:
+        generated = {
+            suite: pool.submit(_synthetic, ctx, suite, spec, f"data.suites.{suite}", ctx.root / spec["manifest"])
+            for suite, spec in suites.items()
+            if spec.get("kind") == "synthetic" and spec.get("manifest")
+        }
     for suite, spec in suites.items():
         field = f"data.suites.{suite}"
         kind = spec.get("kind")
         manifest_path = ctx.root / _required(ctx, spec, field, "manifest")
         if kind == "synthetic":
-            folder, extra = _synthetic(ctx, suite, spec, field, manifest_path)
+            folder, extra = generated[suite].result()
         elif kind == "hub":
             folder, extra, read_from[suite] = _hub(ctx, suite, spec, field, manifest_path, source)
         else:

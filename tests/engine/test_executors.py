@@ -48,3 +48,39 @@ def test_a_failing_worker_cell_is_reported_by_name_and_the_others_finish(toy):
     report = toy.ws().run(["square"], workers=2)
     assert list(report.failed) == ["square[x=2]"] and "always fails" in report.failed["square[x=2]"]
     assert sorted(report.ran) == ["gen", "square[x=1]", "square[x=3]"]
+
+
+def test_ready_nodes_run_across_stages_longest_path_first(toy):
+    """A node starts once its own inputs settle, not when its whole upstream stage has: here the
+    cell with the longest expected path (cube[x=2], per its stage's `estimate`) goes first."""
+    pipeline = toy.root / "pipeline.yaml"
+    data = __import__("yaml").safe_load(pipeline.read_text())
+    data["stages"]["cube"] = {
+        "entry": "toystages.cube:run",
+        "needs": ["square"],
+        "matrix": "xs",
+        "estimate": "toystages.cube:estimate",
+        "outputs": ["value.txt"],
+    }
+    toy.set_pipeline(data)
+    toy.write(
+        "toystages/cube.py",
+        """
+        from toystages.common import log
+
+        def estimate(cell, params):
+            return 1000.0 if cell["x"] == 2 else 1.0
+
+        def run(ctx):
+            log(ctx)
+            v = int((ctx.input("square") / "value.txt").read_text())
+            (ctx.out / "value.txt").write_text(str(v * ctx.cell["x"]))
+        """,
+    )
+    report = toy.ws().run(["cube", "slow"], workers=1)
+    assert not report.failed
+    ran = toy.executions()
+    assert ran[:3] == ["gen", "square[x=2]", "cube[x=2]"], ran  # before square[x=1] and [x=3]
+    assert ran.index("cube[x=2]") < ran.index("square[x=1]") and "slow" in ran
+    order = ["gen", "square[x=1]", "square[x=2]", "square[x=3]", "cube[x=1]", "cube[x=2]", "cube[x=3]", "slow"]
+    assert report.ran == order  # the run record keeps the DAG's order

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import ROOT, SMOKE_CELLS
 
 
@@ -35,6 +37,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
     assert "COMPLETED" in ids and "FAILED" in ids
 
 
+@pytest.mark.slow  # a real smoke cell through sbatch: minutes (`make test-slow`, CI runs it)
 def test_a_smoke_cell_on_slurm(evaluated, slurm, tmp_path):
     """A real training cell, submitted by the CLI; the job publishes into the shared store."""
     cell = SMOKE_CELLS["smolvla"].replace("seed=42", "seed=43")

@@ -10,6 +10,9 @@ import torch
 
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir
 
+# minutes: the re-derivation from an empty store and the lerobot factory (`make test-slow`, CI runs it)
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def bundles(evaluated, tmp_path_factory):

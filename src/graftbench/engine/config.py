@@ -29,6 +29,7 @@ STAGE_FIELDS = {
     "collect": list,  # "cell_file:results_file": JSON lines of every cell, concatenated into results/<profile>/
     "history": bool,  # the stage reads the manifests of every node upstream (ctx.history): compute spent
     "planned": bool,  # declared but not implemented yet: the run stops before it
+    "estimate": str,  # "module:function"(cell, params) -> expected seconds, before the store knows
 }
 PIPELINE_FIELDS = {
     "version": int,
@@ -120,6 +121,7 @@ class StageSpec:
     collect: tuple[str, ...] = ()
     history: bool = False
     planned: bool = False
+    estimate: str | None = None
 
     @property
     def module(self) -> str:

@@ -2,6 +2,11 @@
 
 Both call the same `Workspace.execute`, which takes the node's lock in the shared store and
 publishes atomically, so a SLURM job and a local run can never corrupt each other's results.
+
+The runner schedules across stages (a node is submitted as soon as every node it reads is done)
+and talks to an executor through three calls: `free()` (how many more nodes it takes now),
+`submit(entry, done, force)` and `wait()` (the (entry, manifest, error) of at least one finished
+node). `close()` ends its workers.
 """
 
 from __future__ import annotations
@@ -11,13 +16,13 @@ import sys
 from .errors import ConfigError, GraftbenchError, Interrupted, StageFailed
 
 
-def make_executor(name: str, ws, job, workers: int | None = None):
+def make_executor(name: str, ws, job, workers: int | None = None, out=None, progress=None):
     """`job` is the module-level function a worker calls with `job_args` (picklable by name, so
     this module never imports the runner)."""
     if name == "local":
-        return LocalExecutor(ws, job, workers)
+        return LocalExecutor(ws, job, workers, out, progress)
     if name == "slurm":
-        return SlurmExecutor(ws, job)
+        return SlurmExecutor(ws, job, out, progress)
     raise ConfigError("--executor", name, "unknown executor", "use 'local' or 'slurm'")
 
 
@@ -34,75 +39,110 @@ def job_args(ws, entry, force: bool) -> tuple:
     )
 
 
+class _NoProgress:
+    workers = 1
+
+    def started(self, labels):
+        pass
+
+    def finished(self, label, failed=False):
+        pass
+
+
 class LocalExecutor:
     """On this machine: sequential in this process, or `workers` processes side by side.
 
     workers = `executor.local.workers` of the profile, else one per visible CUDA device (each
     worker then sees only its own GPU), else 1. A CPU profile may ask for more than one worker
     when each stage runs single-threaded (`train.threads: 1`): on 2 cores two cells then run at
-    once. Workers rebuild the workspace and re-check each node's key, exactly like SLURM jobs.
+    once. The worker processes live for the whole run (a fresh process would spend seconds
+    importing torch and lerobot per node); each job rebuilds the workspace and re-checks the
+    node's key, exactly like a SLURM job.
     """
 
-    def __init__(self, ws, job, workers: int | None = None):
+    def __init__(self, ws, job, workers: int | None = None, out=None, progress=None):
         self.ws, self.job = ws, job
+        self.out = out or sys.stderr
+        self.progress = progress or _NoProgress()
         settings = dict(ws.profile.data.get("executor", {}).get("local", {}) or {})
         self.requested = workers or settings.get("workers")
         self.gpus: list[str] | None = None  # found on first use: a no-op run never imports torch
         self.workers = 1
+        self.pool = None
+        self.queued: list[tuple] = []  # sequential mode: (entry, done, force) to run in wait()
+        self.futures: dict = {}  # parallel mode: future -> entry
 
-    def run_nodes(self, todo, done, force=False, out=None, progress=None):
-        out = out or sys.stderr
-        progress = progress or _NoProgress()
+    def _start(self) -> None:
         if self.gpus is None:
             self.gpus = _visible_gpus()
             self.workers = int(self.requested or max(1, len(self.gpus)))
-            progress.workers = self.workers
-        if self.workers == 1 or len(todo) == 1:
-            return [self._one(entry, done, force, out, progress) for entry in todo]
-        return self._parallel(todo, force, out, progress)
+            self.progress.workers = self.workers
 
-    def _one(self, entry, done, force, out, progress):
-        progress.started([entry.node.label])
+    def free(self) -> int:
+        self._start()
+        return self.workers - len(self.futures) - len(self.queued)
+
+    def running(self) -> list[str]:
+        return [e.node.label for e in self.futures.values()] + [q[0].node.label for q in self.queued]
+
+    def submit(self, entry, done, force: bool) -> None:
+        self._start()
+        if self.workers == 1:
+            self.queued.append((entry, done, force))
+            return
+        if self.pool is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("spawn")  # no forked torch state, same as a fresh SLURM job
+            slots = ctx.Queue()
+            for i in range(self.workers):
+                slots.put(self.gpus[i % len(self.gpus)] if self.gpus else None)
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,))
+        self.futures[self.pool.submit(self.job, *job_args(self.ws, entry, force))] = entry
+        self.progress.started(self.running())
+
+    def wait(self) -> list[tuple]:
+        if self.queued:
+            entry, done, force = self.queued.pop(0)
+            self.progress.started([entry.node.label])
+            try:
+                result = (entry, self.ws.execute(entry.node, entry, done, force=force, out=self.out), None)
+            except StageFailed as exc:
+                print(f"!! {exc}", file=self.out)
+                result = (entry, None, str(exc))
+            self.progress.finished(entry.node.label, failed=result[2] is not None)
+            return [result]
+        from concurrent.futures import FIRST_COMPLETED
+        from concurrent.futures import wait as wait_futures
+
         try:
-            result = self.ws.execute(entry.node, entry, done, force=force, out=out), None
-        except StageFailed as exc:
-            print(f"!! {exc}", file=out)
-            result = None, str(exc)
-        progress.finished(entry.node.label, failed=result[1] is not None)
-        return result
-
-    def _parallel(self, todo, force, out, progress):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        ctx = mp.get_context("spawn")  # no forked torch state, same as a fresh SLURM job
-        slots = ctx.Queue()
-        for i in range(self.workers):
-            slots.put(self.gpus[i % len(self.gpus)] if self.gpus else None)
-        ws = self.ws
-        results: list = [None] * len(todo)
-        pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_claim_device, initargs=(slots,))
-        futures = {pool.submit(self.job, *job_args(ws, entry, force)): i for i, entry in enumerate(todo)}
-        order = list(futures)
-        progress.started([todo[futures[f]].node.label for f in order[: self.workers]])
-        try:
-            for future in as_completed(futures):
-                i = futures[future]
-                try:
-                    results[i] = (future.result(), None)
-                except Exception as exc:  # the worker's StageFailed (or a crash) names the node
-                    if isinstance(exc, GraftbenchError) and not isinstance(exc, StageFailed):
-                        raise  # a store or input problem: the same for every cell, stop here
-                    print(f"!! {todo[i].node.label}: {exc}", file=out)
-                    results[i] = (None, str(exc))
-                progress.finished(todo[i].node.label, failed=results[i][1] is not None)
-                progress.started([todo[futures[f]].node.label for f in order if not f.done()][: self.workers])
+            finished, _ = wait_futures(list(self.futures), return_when=FIRST_COMPLETED)
         except KeyboardInterrupt:
-            running = [todo[i].node.label for f, i in futures.items() if not f.done()]
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise Interrupted(", ".join(running[: self.workers]) or "a parallel wave") from None
-        pool.shutdown(wait=True)
+            running = self.running()
+            self.close(cancel=True)
+            raise Interrupted(", ".join(running) or "a parallel run") from None
+        results = []
+        for future in finished:
+            entry = self.futures.pop(future)
+            try:
+                results.append((entry, future.result(), None))
+            except Exception as exc:  # the worker's StageFailed (or a crash) names the node
+                if isinstance(exc, GraftbenchError) and not isinstance(exc, StageFailed):
+                    self.close(cancel=True)
+                    raise  # a store or input problem: the same for every cell, stop here
+                print(f"!! {entry.node.label}: {exc}", file=self.out)
+                results.append((entry, None, str(exc)))
+            self.progress.finished(entry.node.label, failed=results[-1][2] is not None)
+        self.progress.started(self.running())
         return results
+
+    def close(self, cancel: bool = False) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            self.pool = None
+        self.futures.clear()
+        self.queued.clear()
 
 
 def _visible_gpus() -> list[str]:
@@ -137,13 +177,29 @@ def _worker_error(exc: Exception) -> str:
 
 
 class SlurmExecutor:
-    """One array job per wave of ready nodes; a failed node is retried once, then reported by name."""
+    """One array job per wave of ready nodes (every node ready when the previous wave ended); a
+    failed node is retried once, then reported by name."""
 
-    def __init__(self, ws, job):
+    def __init__(self, ws, job, out=None, progress=None):
         import submitit  # noqa: F401  (fail early with a clear import error)
 
         self.ws, self.job = ws, job
+        self.out = out or sys.stderr
+        self.progress = progress or _NoProgress()
         self.settings = dict(ws.profile.data.get("executor", {}).get("slurm", {}) or {})
+        self.pending: list[tuple] = []  # (entry, force)
+
+    def free(self) -> int:
+        return sys.maxsize  # the cluster queues what it cannot run yet
+
+    def running(self) -> list[str]:
+        return [e.node.label for e, _ in self.pending]
+
+    def submit(self, entry, done, force: bool) -> None:
+        self.pending.append((entry, force))
+
+    def close(self, cancel: bool = False) -> None:
+        self.pending.clear()
 
     def _executor(self):
         import submitit
@@ -164,49 +220,40 @@ class SlurmExecutor:
         )
         return ex
 
-    def run_nodes(self, todo, done, force=False, out=None, progress=None):
-        out = out or sys.stderr
-        progress = progress or _NoProgress()
+    def wait(self) -> list[tuple]:
+        wave, self.pending = self.pending, []
         results: dict[int, tuple] = {}
-        pending = list(range(len(todo)))
+        todo = list(range(len(wave)))
         for attempt in (1, 2):
-            if not pending:
+            if not todo:
                 break
             ex = self._executor()
             jobs = []
             with ex.batch():
-                for i in pending:
-                    jobs.append((i, ex.submit(self.job, *job_args(self.ws, todo[i], force))))
+                for i in todo:
+                    entry, force = wave[i]
+                    jobs.append((i, ex.submit(self.job, *job_args(self.ws, entry, force))))
             print(
                 f"submitted {len(jobs)} job(s) to SLURM (attempt {attempt}): "
                 f"{jobs[0][1].job_id.split('_')[0] if jobs else ''}",
-                file=out,
+                file=self.out,
                 flush=True,
             )
             failed = []
-            progress.started([todo[i].node.label for i, _ in jobs])
+            self.progress.started([wave[i][0].node.label for i, _ in jobs])
             for i, job in jobs:
+                label = wave[i][0].node.label
                 try:
-                    results[i] = (job.result(), None)
-                    print(f"<< {todo[i].node.label}: job {job.job_id} done", file=out)
+                    results[i] = (wave[i][0], job.result(), None)
+                    print(f"<< {label}: job {job.job_id} done", file=self.out)
+                except KeyboardInterrupt:
+                    raise Interrupted(f"SLURM wave {jobs[0][1].job_id.split('_')[0]} (jobs keep running)") from None
                 except Exception as exc:  # submitit wraps the worker's exception
                     msg = _worker_error(exc)
-                    print(f"!! {todo[i].node.label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=out)
-                    results[i] = (None, f"job {job.job_id}: {msg}")
+                    print(f"!! {label}: job {job.job_id} failed (attempt {attempt}): {msg}", file=self.out)
+                    results[i] = (wave[i][0], None, f"job {job.job_id}: {msg}")
                     failed.append(i)
                 if i not in failed or attempt == 2:
-                    progress.finished(todo[i].node.label, failed=results[i][1] is not None)
-            pending = failed
-        return [results[i] for i in range(len(todo))]
-
-
-class _NoProgress:
-    """Stands in when the caller shows no progress line."""
-
-    workers = 1
-
-    def started(self, labels) -> None:
-        pass
-
-    def finished(self, label, failed=False) -> None:
-        pass
+                    self.progress.finished(label, failed=results[i][2] is not None)
+            todo = failed
+        return [results[i] for i in range(len(wave))]

@@ -63,11 +63,18 @@ class Progress:
         self._show()
 
     def finished(self, label: str, failed: bool = False) -> None:
+        if label not in self.estimates and label not in self.done:
+            self.total += 1  # expected to be fresh, but it ran
         self.done.add(label)
         if label in self.running:
             self.running.remove(label)
         self.estimates.pop(label, None)
         self._show(final=not self.estimates)
+
+    def drop(self, label: str) -> None:
+        """A node expected to run that turned out fresh (or was skipped): not part of the count."""
+        if self.estimates.pop(label, None) is not None:
+            self.total -= 1
 
     def left_s(self) -> float:
         return sum(self.estimates.values()) / self.workers

@@ -24,7 +24,6 @@ import errno
 import importlib
 import json
 import os
-import resource
 import shutil
 import sys
 import time
@@ -55,7 +54,7 @@ from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .executors import make_executor
 from .hashing import code_digests, glob_files, sha256_json
 from .progress import Discard, Progress
-from .stamp import environment_digest, environment_stamp, git_stamp, host_stamp
+from .stamp import environment_digest, environment_stamp, git_stamp, host_stamp, peak_rss_mb, reset_peak_rss
 from .store import Manifest, Store, _store_error, manifest_inputs_digest
 
 FRESH, STALE, MISSING, CORRUPT = "fresh", "stale", "missing", "corrupt"
@@ -341,66 +340,63 @@ class Workspace:
         only_sel = mx.parse_only(only)
         mx.check_only(only_sel, [n.cell for ns in self.nodes.values() for n in ns if n.cell])
         names = self.pipeline.upstream_closure(stages) if stages else self.pipeline.order()
-        forced = set(stages or names) if force else set()
         report = RunReport()
-        done: dict[str, Manifest] = {}
-        runner = make_executor(executor, self, run_node_job, workers)
-        bundle = Bundle.load(heads) if heads else None
-        progress = None if dry_run else self._progress(names, only_sel, forced, runner, out)
-        for name in names:
-            spec = self.pipeline.stages[name]
-            if spec.planned:
+        for i, name in enumerate(names):
+            if self.pipeline.stages[name].planned:
                 print(
-                    f"-- {name}: declared in pipeline.yaml but not implemented yet (planned); " f"the DAG stops here",
+                    f"-- {name}: declared in pipeline.yaml but not implemented yet (planned); the DAG stops here",
                     file=out,
                 )
                 report.planned.append(name)
+                names = names[:i]
                 break
-            todo: list[PlanEntry] = []
-            for node in self.nodes[name]:
-                entry = self.assess(node, done)
-                if node.stage.matrix is not None and not mx.matches(node.cell, only_sel):
-                    continue  # not selected: its artifact is used if fresh
-                if entry.components is None:
-                    print(f"-- {node.label}: skipped, {entry.reason}", file=out)
-                    report.skipped.append(node.label)
+        forced = set(stages or names) if force else set()
+        done: dict[str, Manifest] = {}
+        estimates = self._estimates(names, only_sel, forced)
+        workers_shown = int(workers or self._local_workers()) if executor == "local" else len(estimates) or 1
+        progress = None if dry_run else Progress(estimates, workers_shown, out, quiet=self.quiet)
+        runner = make_executor(executor, self, run_node_job, workers, out=out, progress=progress)
+        bundle = Bundle.load(heads) if heads else None
+        order = [node for name in names for node in self.nodes[name]]
+        priority = self._critical_path(order, estimates)
+        reads = {n.label: [u.label for up in n.stage.needs for u in self.upstream(n, up)] for n in order}
+        waiting = {node.label: node for node in order}
+        settled: set[str] = set()  # every node decided: reused, ran, failed, skipped or not selected
+        ready: list[PlanEntry] = []
+        try:
+            while waiting or ready or runner.running():
+                for label, node in list(waiting.items()):
+                    if all(u in settled for u in reads[label]):
+                        del waiting[label]
+                        entry = self._decide(node, done, only_sel, forced, bundle, dry_run, report, progress, out)
+                        if entry is None:
+                            settled.add(label)
+                            if progress is not None and label not in report.imported:
+                                progress.drop(label)
+                        else:
+                            ready.append(entry)
+                ready.sort(key=lambda e: -priority[e.node.label])  # the longest path to the end first
+                while ready and runner.free() > 0:
+                    entry = ready.pop(0)
+                    runner.submit(entry, done, force=entry.node.stage.name in forced)
+                if not runner.running():
+                    if waiting and not ready:  # cannot happen in a DAG; never spin
+                        raise StageFailed(next(iter(waiting)), "its upstream nodes never settled")
                     continue
-                if entry.state == FRESH and name not in forced:
-                    self._after(node, entry.key)
-                    report.reused.append(node.label)
-                    continue
-                if entry.state == CORRUPT:
-                    print(f"!! {node.label}: {entry.reason}; recomputing", file=out)
-                    report.corrupt.append(node.label)
-                if bundle is not None and name in bundle.stages and not dry_run:
-                    taken = bundle.take(self, entry)
-                    if taken is not None:
-                        done[node.label] = taken
-                        self._after(node, entry.key)
-                        report.imported.append(node.label)
-                        if progress is not None:
-                            progress.finished(node.label)
-                        continue
-                if dry_run:
-                    done.pop(node.label, None)
-                    print(
-                        f"would run {node.label}  [{entry.key[:12]}]"
-                        f"{'  (' + entry.reason + ')' if entry.reason else ''}",
-                        file=out,
-                    )
-                    report.would_run.append(node.label)
-                    continue
-                todo.append(entry)
-            if todo:
-                results = runner.run_nodes(todo, done, force=name in forced, out=out, progress=progress)
-                for entry, (manifest, error) in zip(todo, results, strict=False):
+                for entry, manifest, error in runner.wait():
+                    label = entry.node.label
                     if error is None:
-                        done[entry.node.label] = manifest
+                        done[label] = manifest
                         self._after(entry.node, entry.key)
-                        report.ran.append(entry.node.label)
+                        report.ran.append(label)
                     else:
-                        done.pop(entry.node.label, None)
-                        report.failed[entry.node.label] = error
+                        done.pop(label, None)
+                        report.failed[label] = error
+                    settled.add(label)
+        finally:
+            runner.close()
+        position = {n.label: i for i, n in enumerate(order)}
+        report.ran.sort(key=position.__getitem__)  # the DAG's order, not the order they finished in
         if progress is not None:
             progress.close()
         self._collect(done, names)
@@ -409,29 +405,93 @@ class Workspace:
             self._write_run_record(report, done, started)
         return report
 
-    def _progress(self, names, only_sel, forced, runner, out) -> Progress:
-        """The progress line's plan: the nodes this run is expected to compute, each with the time
-        the store says it takes (its own previous run, else its stage's median)."""
-        done: dict[str, Manifest] = {}
+    def _decide(self, node, done, only_sel, forced, bundle, dry_run, report, progress, out) -> PlanEntry | None:
+        """What to do with a node whose upstream has settled: the entry to run, or None when it is
+        reused, imported from a bundle, skipped, not selected, or only printed (dry run)."""
+        name = node.stage.name
+        entry = self.assess(node, done)
+        if node.stage.matrix is not None and not mx.matches(node.cell, only_sel):
+            return None  # not selected: its artifact is used if fresh
+        if entry.components is None:
+            print(f"-- {node.label}: skipped, {entry.reason}", file=out)
+            report.skipped.append(node.label)
+            return None
+        if entry.state == FRESH and name not in forced:
+            self._after(node, entry.key)
+            report.reused.append(node.label)
+            return None
+        if entry.state == CORRUPT:
+            print(f"!! {node.label}: {entry.reason}; recomputing", file=out)
+            report.corrupt.append(node.label)
+        if bundle is not None and name in bundle.stages and not dry_run:
+            taken = bundle.take(self, entry)
+            if taken is not None:
+                done[node.label] = taken
+                self._after(node, entry.key)
+                report.imported.append(node.label)
+                if progress is not None:
+                    progress.finished(node.label)
+                return None
+        if dry_run:
+            done.pop(node.label, None)
+            print(
+                f"would run {node.label}  [{entry.key[:12]}]{'  (' + entry.reason + ')' if entry.reason else ''}",
+                file=out,
+            )
+            report.would_run.append(node.label)
+            return None
+        return entry
+
+    def _local_workers(self) -> int:
+        settings = dict(self.profile.data.get("executor", {}).get("local", {}) or {})
+        return int(settings.get("workers") or 1)
+
+    def _estimates(self, names, only_sel, forced) -> dict[str, float]:
+        """{label: expected seconds} of the nodes this run is expected to compute, for the progress
+        line and the scheduler: the node's own previous run, else its stage's median in the store,
+        else the stage's own estimate (pipeline.yaml `estimate`), else a default. Keys are not
+        computed here: a no-op run must stay cheap, so "expected to compute" is a guess from the
+        node's last manifest (its params and code); the run itself calls `assess`."""
         labels, previous, stage_times = {}, {}, {}
         for name in names:
+            spec = self.pipeline.stages[name]
             for node in self.nodes[name]:
-                entry = self.assess(node, done)
-                if node.label in done:
-                    stage_times.setdefault(name, []).append(done[node.label].execution.get("wall_s") or 0.0)
-                selected = node.stage.matrix is None or mx.matches(node.cell, only_sel)
-                if selected and (entry.state != FRESH or name in forced):
+                ref = self.store.read_ref(self.profile.name, name, node.cell_id)
+                try:
+                    old = self.store.manifest(ref["key"]) if ref else None
+                except StoreError:
+                    old = None
+                wall = (old.execution.get("wall_s") or 0.0) if old is not None else None
+                if wall is not None:
+                    stage_times.setdefault(name, []).append(wall)
+                selected = spec.matrix is None or mx.matches(node.cell, only_sel)
+                if selected and (old is None or name in forced or not self._looks_fresh(node, old)):
                     labels[node.label] = name
-                    ref = self.store.read_ref(self.profile.name, name, node.cell_id)
-                    try:
-                        old = self.store.manifest(ref["key"]) if ref else None
-                    except StoreError:
-                        old = None
-                    if old is not None:
-                        previous[node.label] = old.execution.get("wall_s") or 0.0
-                        stage_times.setdefault(name, []).append(previous[node.label])
-        workers = getattr(runner, "requested", None) or 1
-        return Progress(Progress.estimate(stage_times, previous, labels), int(workers), out, quiet=self.quiet)
+                    if wall is not None:
+                        previous[node.label] = wall
+                    elif spec.estimate:
+                        fn = _load_object(spec.estimate, self.root, f"stages.{name}.estimate")
+                        previous[node.label] = float(fn(node.cell or {}, self.resolved_params(node)))
+        return Progress.estimate(stage_times, previous, labels)
+
+    def _looks_fresh(self, node: Node, old: Manifest) -> bool:
+        params, _ = self._split_settings(self.resolved_params(node))
+        comps = old.components
+        return comps.get("params") == params and comps.get("code") == self.code(node.stage)
+
+    def _critical_path(self, order: list[Node], estimates: dict[str, float]) -> dict[str, float]:
+        """Each node's expected seconds from its start to the end of the run along its longest
+        downstream path: among ready nodes, the scheduler starts the one with the longest first."""
+        below: dict[str, list[str]] = {}
+        for node in order:
+            for up in node.stage.needs:
+                for u in self.upstream(node, up):
+                    below.setdefault(u.label, []).append(node.label)
+        out: dict[str, float] = {}
+        for node in reversed(order):
+            tail = max((out[d] for d in below.get(node.label, [])), default=0.0)
+            out[node.label] = estimates.get(node.label, 0.0) + tail
+        return out
 
     def _write_run_record(self, report: RunReport, done: dict[str, Manifest], started: float) -> None:
         """runs/<profile>/<time>-<pid>.json: what one `graftbench run` did to each node it
@@ -549,6 +609,7 @@ class Workspace:
                     print(f"== {node.label}: published meanwhile by another process, reused", file=out)
                     return existing
             work = self.store.new_workdir(key)
+            reset_peak_rss()
             started, cpu0 = time.time(), time.process_time()
             print(f">> {node.label}  [{key[:12]}]", file=out, flush=True)
             ctx = StageContext(
@@ -615,7 +676,7 @@ class Workspace:
                     "ended": _iso(ended),
                     "wall_s": round(ended - started, 3),
                     "cpu_s": round(time.process_time() - cpu0, 3),
-                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+                    "peak_rss_mb": peak_rss_mb(),
                     "host": host_stamp(),
                     "overrides": dict(self.overrides),
                     "notes": ctx.notes,

@@ -127,3 +127,27 @@ def environment_digest(env: dict) -> str:
 
 def host_stamp() -> dict:
     return {"hostname": socket.gethostname(), "platform": platform.platform()}
+
+
+def reset_peak_rss() -> None:
+    """Start this process's peak-memory count afresh (Linux: clear_refs 5 resets VmHWM), so a
+    worker that runs many nodes reports each node's own peak, not the largest so far."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory since `reset_peak_rss` (VmHWM), else of the whole process (getrusage)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    import resource
+
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)

@@ -24,7 +24,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import resource
 import shutil
 import time
 from pathlib import Path
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..engine.stamp import peak_rss_mb
 from .cell import collate
 from .precision import autocast, grad_scaler
 
@@ -52,7 +52,7 @@ def trainable_state(policy) -> dict[str, torch.Tensor]:
 
 def peak_memory_mb(device: str) -> dict:
     """Peak resident memory of this process, and of the GPU when on CUDA (for `ctx.note`)."""
-    out = {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+    out = {"peak_rss_mb": peak_rss_mb()}
     if device == "cuda":
         out["gpu_peak_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
     return out
