@@ -129,3 +129,10 @@ def test_a_drifted_file_is_named_with_both_digests(hub_cache, repo):
 
 def test_the_smoke_profile_has_no_remote_input():
     assert lock.remote_inputs(yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())) == []
+
+
+def test_the_backbone_tower_name_is_the_registry_s():
+    from graftbench.graft.encoders import NATIVE
+    from graftbench.lock import BACKBONE_TOWER
+
+    assert BACKBONE_TOWER == NATIVE.name

@@ -25,6 +25,9 @@ from .engine.hashing import sha256_file
 FORMAT = 1
 COMMIT = re.compile(r"[0-9a-f]{40}")
 PI05_TOKENIZER = "google/paligemma-3b-pt-224"  # lerobot.policies.pi05.processor_pi05
+# graft.encoders.NATIVE's name, spelled here so that a profile without remote inputs imports no
+# torch: the backbone's own tower, whose weights come with (and are locked as) the backbone
+BACKBONE_TOWER = "native"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +53,11 @@ def remote_inputs(profile: dict) -> list[RemoteInput]:
         variant = cfg["variant"]
         if "/" in variant and not Path(variant).exists():  # a hub id ("org/name"), not a local variant or folder
             out.append(RemoteInput(variant, "model", f"backbones.{name}"))
-    wanted = [n for n, cfg in profile["encoders"].items() if cfg.get("pretrained") and not cfg.get("weights_file")]
+    wanted = [
+        n
+        for n, cfg in profile["encoders"].items()
+        if cfg.get("pretrained") and not cfg.get("weights_file") and n != BACKBONE_TOWER
+    ]
     if wanted:
         from .graft.encoders import ENCODERS
 

@@ -8,7 +8,7 @@ import json
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +75,23 @@ class HashMemo:
             )
         return sha
 
+    def derived(self, path: Path, kind: str, compute: Callable[[Path], str]) -> str:
+        """A string computed from a file's content (its syntax-tree digest, its imports),
+        remembered like its sha256: a no-op run parses no source file."""
+        path = Path(path).resolve()
+        st = path.stat()
+        key = f"{kind}:{path}"
+        with self._lock:
+            row = self._db.execute("SELECT size, mtime, ino, sha FROM memo WHERE path=?", (key,)).fetchone()
+        if row and row[:3] == (st.st_size, st.st_mtime_ns, st.st_ino):
+            return row[3]
+        value = compute(path)
+        with self._lock:
+            self._db.execute(
+                "INSERT OR REPLACE INTO memo VALUES (?,?,?,?,?)", (key, st.st_size, st.st_mtime_ns, st.st_ino, value)
+            )
+        return value
+
     def remember(self, path: Path, sha: str) -> None:
         """Record a digest just computed elsewhere (e.g. for a file that was renamed into place)."""
         path = Path(path).resolve()
@@ -111,6 +128,7 @@ def glob_files(root: Path, patterns: Iterable[str]) -> list[Path]:
 # The engine package itself is excluded: it runs stages but does not shape their results.
 
 PACKAGE = "graftbench"
+CODE_DIGEST_VERSION = 1  # part of the memo's keys: a change of `source_digest` or `_imports` must bump it
 EXCLUDED_PREFIXES = ("graftbench.engine",)
 
 
@@ -144,7 +162,7 @@ def _imports(module: str, file: Path, tops: set[str]) -> set[str]:
     return {m for m in found if m.split(".", 1)[0] in tops}
 
 
-def module_closure(module: str, roots: list[Path]) -> dict[str, Path]:
+def module_closure(module: str, roots: list[Path], memo: HashMemo | None = None) -> dict[str, Path]:
     """{module name: file} for a module and the local modules it imports, transitively.
 
     Local means this package or the entry module's own top-level package (tests define stages
@@ -163,7 +181,11 @@ def module_closure(module: str, roots: list[Path]) -> dict[str, Path]:
         # importing a.b.c also runs a/__init__ and a/b/__init__
         parents = [".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)]
         todo.extend(parents)
-        todo.extend(_imports(name, file, tops))
+        if memo is None:
+            todo.extend(_imports(name, file, tops))
+        else:
+            kind = f"imports/v{CODE_DIGEST_VERSION}[{name}|{','.join(sorted(tops))}]"
+            todo.extend(json.loads(memo.derived(file, kind, lambda f: json.dumps(sorted(_imports(name, f, tops))))))
     return seen
 
 
@@ -188,5 +210,9 @@ def source_digest(path: Path) -> str:
     return sha256_text(ast.dump(tree, annotate_fields=True, include_attributes=False))
 
 
-def code_digests(module: str, roots: list[Path]) -> dict[str, str]:
-    return {name: source_digest(path) for name, path in sorted(module_closure(module, roots).items())}
+def code_digests(module: str, roots: list[Path], memo: HashMemo | None = None) -> dict[str, str]:
+    """{module: source_digest} of a stage's code; `memo` remembers each file's digest and imports."""
+    closure = sorted(module_closure(module, roots, memo).items())
+    if memo is None:
+        return {name: source_digest(path) for name, path in closure}
+    return {name: memo.derived(path, f"ast/v{CODE_DIGEST_VERSION}", source_digest) for name, path in closure}

@@ -198,7 +198,7 @@ class Workspace:
     def code(self, spec: StageSpec) -> dict:
         if spec.name not in self._code:
             roots = [self.root / "src", self.root]
-            self._code[spec.name] = code_digests(spec.module, roots)
+            self._code[spec.name] = code_digests(spec.module, roots, self.store.memo)
             if not self._code[spec.name]:
                 raise ConfigError(
                     self.pipeline.path,
@@ -352,7 +352,7 @@ class Workspace:
                 break
         forced = set(stages or names) if force else set()
         done: dict[str, Manifest] = {}
-        estimates = self._estimates(names, only_sel, forced)
+        estimates = {} if dry_run else self._estimates(names, only_sel, forced)
         workers_shown = int(workers or self._local_workers()) if executor == "local" else len(estimates) or 1
         progress = None if dry_run else Progress(estimates, workers_shown, out, quiet=self.quiet)
         runner = make_executor(executor, self, run_node_job, workers, out=out, progress=progress)
