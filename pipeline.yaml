@@ -104,7 +104,7 @@ stages:
     publish: [controls.json]
 
   latency:
-    description: batch-1 224x224 forward latency of each candidate encoder (median of 100), labelled with the device
+    description: batch-1 224x224 forward latency of each candidate encoder (median of latency.iterations), labelled with the device
     entry: stages.latency:run
     params: [latency, encoders]
     outputs: [latency.json]

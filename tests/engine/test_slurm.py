@@ -30,6 +30,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
     assert sorted(report.ran) == ["gen", "square[x=1]", "square[x=3]"]
     assert list(report.failed) == ["square[x=2]"] and "always fails" in report.failed["square[x=2]"]
     assert "attempt 2" in err and err.count("submitted") == 3  # gen; the 3 cells; the retry of one
+    assert "[4/4 nodes]" in err  # the progress line counts SLURM jobs as they end (the failed cell too)
     assert toy.executions().count("square[x=2]") == 2 and toy.executions().count("square[x=1]") == 1
     ids = subprocess.run(
         ["sacct", "-n", "-X", "-o", "JobID,State", "--parsable2"], capture_output=True, text=True
