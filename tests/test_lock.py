@@ -135,4 +135,4 @@ def test_the_backbone_tower_name_is_the_registry_s():
     from graftbench.graft.encoders import NATIVE
     from graftbench.lock import BACKBONE_TOWER
 
-    assert BACKBONE_TOWER == NATIVE.name
+    assert NATIVE.name == BACKBONE_TOWER

@@ -185,7 +185,8 @@ def module_closure(module: str, roots: list[Path], memo: HashMemo | None = None)
             todo.extend(_imports(name, file, tops))
         else:
             kind = f"imports/v{CODE_DIGEST_VERSION}[{name}|{','.join(sorted(tops))}]"
-            todo.extend(json.loads(memo.derived(file, kind, lambda f: json.dumps(sorted(_imports(name, f, tops))))))
+            found = memo.derived(file, kind, lambda f, name=name: json.dumps(sorted(_imports(name, f, tops))))
+            todo.extend(json.loads(found))
     return seen
 
 
