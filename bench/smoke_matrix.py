@@ -46,6 +46,9 @@ def main() -> None:
     ap.add_argument("--profile", default="smoke")
     ap.add_argument("--workers", type=int, help="local workers (default: the profile's)")
     ap.add_argument("--store", help="store to fill (default: a fresh temporary folder)")
+    ap.add_argument(
+        "--report-only", action="store_true", help="do not run: summarise --store (its last run record's wall time)"
+    )
     a = ap.parse_args()
     store = Path(a.store or tempfile.mkdtemp(prefix="graftbench-bench-"))
     results = store / "results"
@@ -53,19 +56,34 @@ def main() -> None:
     cmd = [sys.executable, "-m", "graftbench.cli", "run", "--profile", a.profile, "--store", str(store), "--quiet"]
     if a.workers:
         cmd += ["--workers", str(a.workers)]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        sys.exit(f"graftbench run failed:\n{proc.stderr[-3000:]}")
+    if a.report_only:
+        record = sorted((store / "runs" / a.profile).glob("*.json"))[-1]
+        wall = json.loads(record.read_text())["wall_s"]
+    else:
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            sys.exit(f"graftbench run failed:\n{proc.stderr[-3000:]}")
     per_stage: dict[str, list[float]] = defaultdict(list)
+    cpu: dict[str, float] = defaultdict(float)
     for manifest in (store / "objects").glob("*/manifest.json"):
         m = json.loads(manifest.read_text())
         per_stage[m["stage"]].append(m["execution"]["wall_s"])
+        cpu[m["stage"]] += m["execution"].get("cpu_s") or 0.0
     for stage, times in sorted(per_stage.items(), key=lambda kv: -sum(kv[1])):
-        print(f"{stage:<10} {len(times):>3} node(s)  {sum(times):8.1f} s summed  (max {max(times):.1f} s)")
+        print(
+            f"{stage:<10} {len(times):>3} node(s)  {sum(times):8.1f} s summed  (max {max(times):.1f} s)  "
+            f"cpu {cpu[stage]:8.1f} s"
+        )
     summed = sum(sum(t) for t in per_stage.values())
+    cpu_s = sum(cpu.values())
     print(f"node time summed {summed:.1f} s over {a.workers or 'the profile'} worker(s): wall {wall:.1f} s")
+    # CPU seconds of the node processes (child processes, such as the synthetic generators and
+    # latexmk, not counted): their sum over the cores bounds the wall time from below, whatever
+    # else the machine was running meanwhile
+    cores = os.cpu_count() or 1
+    print(f"node CPU time {cpu_s:.1f} s: at least {cpu_s / cores:.1f} s of wall time on {cores} cores")
     ok, lines = signal(json.loads((results / a.profile / "controls.json").read_text()))
     print("smoke signal (gap = control / SigLIP P1 - 1, val_mse, seed 42):")
     for line in lines:
@@ -73,7 +91,8 @@ def main() -> None:
     report = results / a.profile / "report.pdf"
     cells = len(per_stage.get("evaluate", []))
     print(
-        f"RESULT smoke_matrix_s={wall:.1f} cells={cells} node_s={summed:.1f} signal={'ok' if ok else 'lost'} "
+        f"RESULT smoke_matrix_s={wall:.1f} cells={cells} node_s={summed:.1f} node_cpu_s={cpu_s:.1f} "
+        f"cpu_bound_s={cpu_s / cores:.1f} signal={'ok' if ok else 'lost'} "
         f"report={'yes' if report.is_file() else 'no'} workers={a.workers or 'profile'} cpus={os.cpu_count()} "
         f"target_s={TARGET_S:.0f}"
     )
