@@ -104,3 +104,21 @@ def torch_equal(a, b) -> bool:
     import torch
 
     return bool(torch.equal(a, b))
+
+
+def test_the_unified_resize_does_not_depend_on_the_thread_count():
+    import torch
+
+    from graftbench.data.frame_cache import resize_uint8
+
+    images = np.random.default_rng(0).integers(0, 256, (16, 128, 128, 3), dtype=np.uint8)
+    before = torch.get_num_threads()
+    try:
+        outs = []
+        for threads in (1, 2, 4):
+            torch.set_num_threads(threads)
+            outs.append(resize_uint8(images, 224))
+            assert torch.get_num_threads() == threads  # the caller's setting is restored
+    finally:
+        torch.set_num_threads(before)
+    assert all(np.array_equal(outs[0], o) for o in outs[1:])

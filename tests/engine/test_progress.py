@@ -19,9 +19,11 @@ def test_the_line_counts_down_as_nodes_finish():
     out = io.StringIO()
     p = Progress({"a": 10.0, "b": 20.0}, workers=2, out=out)
     p.started(["a", "b"])
-    assert "[0/2 nodes]" in out.getvalue() and "~15s left" in out.getvalue() and "running a, b" in out.getvalue()
+    assert out.getvalue() == ""  # in a log (not a terminal) a line per finished node, none per start
+    assert "[0/2 nodes]" in p.line() and "~15s left" in p.line() and "running a, b" in p.line()
     p.finished("a")
-    assert out.getvalue().splitlines()[-1].startswith("[1/2 nodes]") and "~10s left" in out.getvalue().splitlines()[-1]
+    last = out.getvalue().splitlines()[-1]
+    assert last.startswith("[1/2 nodes]") and "~10s left" in last and "running b" in last
 
 
 def test_run_prints_progress_and_what_it_produced(toy):

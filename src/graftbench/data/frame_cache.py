@@ -33,7 +33,15 @@ def resize_uint8(images: np.ndarray, size: int) -> np.ndarray:
 
     x = torch.from_numpy(images).permute(0, 3, 1, 2).float()
     if x.shape[-2:] != (size, size):
-        x = F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
+        # one thread: torch's CPU bilinear kernel gives some pixels one grey level apart at another
+        # thread count (measured: 1,167 of 9.6M values for 1 vs 2 threads), and the cache's bytes
+        # must not depend on the machine's cores or on what the worker process ran before
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            x = F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
+        finally:
+            torch.set_num_threads(threads)
     return x.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
 
 

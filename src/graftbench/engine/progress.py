@@ -60,7 +60,8 @@ class Progress:
 
     def started(self, labels: list[str]) -> None:
         self.running = [label for label in labels if label not in self.done]
-        self._show()
+        if self.tty:  # in a log, one line per finished node is enough
+            self._show()
 
     def finished(self, label: str, failed: bool = False) -> None:
         if label not in self.estimates and label not in self.done:
