@@ -1,7 +1,7 @@
 # The two commands a newcomer needs (see README):
 #   make demo   set up, then run the main job on the embedded default (smoke profile)
 #   make test   set up, then run the test suite
-.PHONY: demo test lint setup setup-demo bench clean
+.PHONY: demo test lint setup setup-demo bench clean rehearsal rehearsal-lock
 
 setup-demo:
 	SETUP_SKIP_TEST_PACKAGES=1 scripts/setup.sh
@@ -14,6 +14,20 @@ demo: setup-demo
 
 test: setup
 	.venv/bin/python -m pytest
+
+# The paper profile rehearsed offline at real sizes on stand-ins (docs/rehearsal.md): writes the
+# stand-in hub cache, locks it if no lock is committed, runs to report.pdf, then verifies.
+REHEARSAL_HF_HOME ?= $(abspath .graftbench/rehearsal-hub)
+REHEARSAL_ENV = HF_HOME=$(REHEARSAL_HF_HOME) HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1
+
+rehearsal: setup-demo
+	.venv/bin/graftbench standins $(REHEARSAL_HF_HOME)
+	test -f data_hashes/rehearsal.lock.json || $(MAKE) rehearsal-lock
+	$(REHEARSAL_ENV) .venv/bin/graftbench run --profile rehearsal
+	$(REHEARSAL_ENV) .venv/bin/graftbench verify --profile rehearsal
+
+rehearsal-lock:
+	$(REHEARSAL_ENV) .venv/bin/graftbench lock --profile rehearsal --from-cache $(REHEARSAL_HF_HOME)
 
 lint:
 	scripts/lint.sh

@@ -4,7 +4,8 @@
 #   needs    upstream stages (their output folders arrive as ctx.inputs)
 #   params   dotted profile keys the stage reads; "{axis}" takes the matrix cell's value, so a cell
 #            depends only on its own backbone's/encoder's settings
-#   files    repo-relative globs whose contents are part of the stage's cache key
+#   files    repo-relative globs whose contents are part of the stage's cache key ("{profile}": the
+#            profile's name, e.g. its input lock data_hashes/{profile}.lock.json)
 #   outputs  files the stage must write (checked before anything is published)
 #   matrix   name of a cell list under the profile's `matrix:`; one cache entry per cell
 #   publish  outputs copied to results/<profile>/ (stable paths for people and scripts)
@@ -65,6 +66,7 @@ stages:
     needs: [split, frames]
     params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
     matrix: features
+    files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
     outputs: [features.json]
 
   backbone:
@@ -73,6 +75,7 @@ stages:
     needs: [split, frames]
     params: ["backbones.{backbone}", data.features, frames.size, train.threads]
     matrix: bases
+    files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
     outputs: [base.json]
 
   train:
@@ -80,6 +83,7 @@ stages:
     entry: stages.train:run
     needs: [split, frames, features, backbone]
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
+    files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
     outputs: [trainable.safetensors, graft.json, train.json]
 
@@ -88,6 +92,7 @@ stages:
     entry: stages.evaluate:run
     needs: [train, split, frames, features, backbone]
     params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
+    files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
     outputs: [run.json, run.mcap]
     collect: ["run.json:runs.jsonl"]

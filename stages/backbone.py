@@ -12,8 +12,11 @@ and base.safetensors when trained here; wall time and memory go to the manifest 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 
+from graftbench import lock, remote
 from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec
 from graftbench.engine.context import StageContext
@@ -24,16 +27,33 @@ from graftbench.recipe.train import Recipe, fit_node
 PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 
 
+def _locked(ctx: StageContext, bcfg: dict) -> dict:
+    """A released checkpoint under the profile's lock: its commit and those of what it loads in turn
+    (the SmolVLA VLM, the pi0.5 tokenizer), every file checked now, before any cell loads it; and
+    a declared depth reduction (`layers`)."""
+    out = {"layers": bcfg["layers"]} if bcfg.get("layers") else {}
+    with remote.pinned(ctx.root, ctx.profile) as pin:
+        if pin is None or Path(bcfg["variant"]).is_dir():
+            return out
+        variant = bcfg["variant"]
+        folder = remote.folder(variant)
+        loads = {}
+        for more in lock.loaded_in_turn(lock.RemoteInput(variant, "model", "backbone"), folder):
+            remote.folder(more.repo_id)
+            loads[more.repo_id] = remote.revision(more.repo_id)
+        return {**out, "revision": remote.revision(variant), "loads": loads}
+
+
 def run(ctx: StageContext) -> None:
     torch.set_num_threads(ctx.p("train.threads", int))
     name, suite = ctx.cell["backbone"], ctx.cell["suite"]
     bcfg = ctx.p(f"backbones.{name}", dict)
     pretrain = bcfg.get("pretrain")
     if not pretrain:
-        write_json_atomic(
-            ctx.out / "base.json", {"backbone": name, "suite": suite, "base": bcfg["variant"], "trained_here": False}
-        )
-        ctx.log(f"base: {bcfg['variant']} as released")
+        doc = {"backbone": name, "suite": suite, "base": bcfg["variant"], "trained_here": False}
+        doc.update(_locked(ctx, bcfg))
+        write_json_atomic(ctx.out / "base.json", doc)
+        ctx.log(f"base: {bcfg['variant']} as released" + (f" at {doc['revision'][:12]}" if "revision" in doc else ""))
         return
     data = load_data(ctx.input("split"), ctx.input("frames"), suite)
     features = features_of(ctx.p("data.features", dict), data.chunk, ctx.p("frames.size", int))

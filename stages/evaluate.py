@@ -38,7 +38,13 @@ def run(ctx: StageContext) -> None:
         progress=ctx.progress,
     )
     ctx.note(wall_s=round(time.perf_counter() - t0, 3), device=dev, **peak_memory_mb(dev))
-    row = {**ctx.cell, **metrics, "trainable_params": trained["trainable_params"], "steps": trained["steps"]}
+    row = {
+        **ctx.cell,
+        **metrics,
+        "trainable_params": trained["trainable_params"],
+        "token_grid": trained.get("token_grid"),  # tokens x width per camera, as the language model sees them
+        "steps": trained["steps"],
+    }
     write_json_atomic(ctx.out / "run.json", row, indent=None)
     mcap_log.write(ctx.out / "run.mcap", trained["losses"], predictions, ctx.p("data.features.fps", int))
     ctx.log(f"val_mse {metrics['val_mse']:.5f}  val_l1 {metrics['val_l1']:.5f}  ({metrics['n_windows']} windows)")

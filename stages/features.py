@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from graftbench import remote
 from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec, frozen_encoder
 from graftbench.engine.context import StageContext
@@ -30,7 +31,8 @@ def run(ctx: StageContext) -> None:
         input_size=ctx.p("train.encoder_input", int),
     )
     data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
-    encoder = frozen_encoder(spec)
+    with remote.pinned(ctx.root, ctx.profile):  # pretrained timm weights at their locked commit
+        encoder = frozen_encoder(spec)
     # the cells' own preprocessing (resize, normalisation); the 1x1 head is never called
     vision = GraftedVision(
         InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation, input_size=spec.input_size), encoder

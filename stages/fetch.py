@@ -20,6 +20,7 @@ import shutil
 import time
 from pathlib import Path
 
+from graftbench import remote
 from graftbench.atomic import write_json_atomic
 from graftbench.data import hashes, lerobot_io, synthetic
 from graftbench.engine.context import StageContext
@@ -27,6 +28,11 @@ from graftbench.engine.errors import ConfigError
 
 
 def run(ctx: StageContext) -> None:
+    with remote.pinned(ctx.root, ctx.profile):
+        _run(ctx)
+
+
+def _run(ctx: StageContext) -> None:
     suites = ctx.p("data.suites", dict)
     expected = ctx.p("data.features", dict)
     source = ctx.p("data.source")
@@ -34,7 +40,11 @@ def run(ctx: StageContext) -> None:
     for suite, spec in suites.items():
         field = f"data.suites.{suite}"
         kind = spec.get("kind")
-        manifest_path = ctx.root / _required(ctx, spec, field, "manifest")
+        # a locked hub suite: the lock is its manifest (a data_hashes one is optional); a copy under
+        # data.source is not a remote input (graftbench.lock) and keeps its data_hashes manifest
+        locked = kind == "hub" and remote.active() and not source
+        manifest = spec.get("manifest") if locked else _required(ctx, spec, field, "manifest")
+        manifest_path = ctx.root / manifest if manifest else None
         if kind == "synthetic":
             folder, extra = _synthetic(ctx, suite, spec, field, manifest_path)
         elif kind == "hub":
@@ -48,20 +58,24 @@ def run(ctx: StageContext) -> None:
             "kind": kind,
             "folder": folder,
             "repo_id": repo_id,
-            "manifest": _display(manifest_path, ctx.root),
-            "manifest_sha256": hashes.sha256_file(manifest_path),
+            **_manifest_fields(manifest_path, ctx.root),
             "episodes": len(eps),
             "frames": int(doc["total_frames"]),
             "fps": doc["fps"],
             "codebase_version": doc["codebase_version"],
             **extra,
         }
-        ctx.log(
-            f"{suite}: {folder} verified against {manifest_path.name} ({len(eps)} episodes, {doc['total_frames']} frames)"
-        )
+        against = manifest_path.name if manifest_path else f"the lock ({extra.get('revision', '')[:12]})"
+        ctx.log(f"{suite}: {folder} verified against {against} ({len(eps)} episodes, {doc['total_frames']} frames)")
     if read_from:
         ctx.note(read_from=read_from)
     write_json_atomic(ctx.out / "datasets.json", index)
+
+
+def _manifest_fields(path: Path | None, root: Path) -> dict:
+    if path is None or not path.is_file():
+        return {"manifest": None, "manifest_sha256": None}
+    return {"manifest": _display(path, root), "manifest_sha256": hashes.sha256_file(path)}
 
 
 def _display(path: Path, root: Path) -> str:
@@ -100,26 +114,40 @@ def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_p
     return name, {"generator": name, "params": params, "truth": f"truth/{suite}.json"}
 
 
-def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path, source):
+def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path | None, source):
     repo_id = _required(ctx, spec, field, "repo_id")
     revision = spec.get("revision")
+    locked = remote.active() and not source
+    if locked:  # the profile's lock: the dataset at its locked commit, every file checked
+        commit = remote.revision(repo_id)
+        if revision and revision != commit:
+            raise ConfigError(
+                ctx.profile_path,
+                f"{field}.revision",
+                f"{revision} but the lock has {repo_id}@{commit}",
+                "leave it null (the lock pins it) or re-lock",
+            )
+        revision = commit
     if not revision:
         raise ConfigError(
             ctx.profile_path,
             f"{field}.revision",
             "not pinned",
-            f"set it to the dataset commit sha (huggingface_hub.HfApi().dataset_info('{repo_id}').sha) "
-            f"and write {manifest_path} from that copy with `graftbench hash-data`",
+            f"lock the profile (`graftbench lock --profile {ctx.profile}`), or set it to the dataset commit sha "
+            f"(huggingface_hub.HfApi().dataset_info('{repo_id}').sha) and write {manifest_path} from that copy "
+            f"with `graftbench hash-data`",
         )
-    manifest = hashes.load_manifest(manifest_path)
-    if manifest.get("revision") != revision or manifest.get("repo_id") != repo_id:
-        raise ConfigError(
-            ctx.profile_path,
-            f"{field}.revision",
-            f"{repo_id}@{revision} but {manifest_path} describes "
-            f"{manifest.get('repo_id')}@{manifest.get('revision')}",
-            "pin the revision the manifest was made from",
-        )
+    manifest = None
+    if manifest_path is not None and (manifest_path.is_file() or not locked):
+        manifest = hashes.load_manifest(manifest_path)
+        if manifest.get("revision") != revision or manifest.get("repo_id") != repo_id:
+            raise ConfigError(
+                ctx.profile_path,
+                f"{field}.revision",
+                f"{repo_id}@{revision} but {manifest_path} describes "
+                f"{manifest.get('repo_id')}@{manifest.get('revision')}",
+                "pin the revision the manifest was made from",
+            )
     if source:
         src = Path(source).expanduser() / repo_id
         if not src.is_dir():
@@ -127,15 +155,18 @@ def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: P
                 ctx.profile_path,
                 "data.source",
                 f"{src} does not exist",
-                f"place a copy of {repo_id}@{revision} there (e.g. huggingface-cli download)",
+                f"place a copy of {repo_id}@{revision} there (e.g. hf download)",
             )
+    elif locked:
+        src = remote.folder(repo_id)  # snapshot_download at the locked commit, files checked
     else:
         from huggingface_hub import snapshot_download
 
         src = Path(snapshot_download(repo_id=repo_id, repo_type="dataset", revision=revision))
     folder = repo_id.replace("/", "__")
     _link_tree(src, ctx.out / folder)
-    _verify_or_keep(ctx, ctx.out / folder, manifest_path)
+    if manifest is not None:
+        _verify_or_keep(ctx, ctx.out / folder, manifest_path)
     # the params say where the copy came from; the resolved path (hub cache, home folder) is this machine's
     return folder, {"revision": revision, "source": f"{source}/{repo_id}" if source else "hub"}, str(src)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import torch
 
+from graftbench import remote
 from graftbench.backbones.base import load_base_weights
 from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
@@ -32,7 +33,8 @@ def cell_setup(ctx: StageContext):
         prec = precision.resolve(ctx.p("train.precision", (str, dict)), dev)
     except ValueError as exc:
         raise ConfigError(ctx.profile_path, "train.precision", str(exc), "bf16, fp16 or fp32, per device") from None
-    built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev)
+    with remote.pinned(ctx.root, ctx.profile):  # a released checkpoint, timm weights: at their locked commits
+        built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev)
     base = ctx.input("backbone")
     if (base / "base.safetensors").is_file():  # a tiny base trained by the backbone stage
         from safetensors.torch import load_file
@@ -58,6 +60,12 @@ def run(ctx: StageContext) -> None:
     save_result(
         built,
         ctx.out,
-        {"losses": fitted.losses, "steps": recipe.steps, "trainable_params": trainable, "encoder_path": how},
+        {
+            "losses": fitted.losses,
+            "steps": recipe.steps,
+            "trainable_params": trainable,
+            "token_grid": built.token_grid(),
+            "encoder_path": how,
+        },
     )
     ctx.log(f"loss {fitted.losses[0]:.4f} -> {fitted.losses[-1]:.4f} in {fitted.wall_s:.1f}s")

@@ -374,6 +374,22 @@ def cmd_lock(args) -> int:
     return 0
 
 
+def cmd_standins(args) -> int:
+    """The rehearsal's stand-in hub cache: every remote input of the paper profile under its real
+    repository id, in huggingface_hub's layout, at real sizes with random weights."""
+    from . import standins
+
+    hf_home = Path(args.hf_home)
+    if hf_home.exists() and not hf_home.is_dir():
+        raise ConfigError(hf_home, "", "not a folder", "give a folder to write the hub cache into (it becomes HF_HOME)")
+    try:
+        standins.write(hf_home, args.only, log=lambda msg: print(msg, file=sys.stderr))
+    except KeyError as exc:
+        raise ConfigError("--only", "", str(exc.args[0]), "name repositories the paper profile reads") from None
+    print(hf_home.resolve())
+    return 0
+
+
 def cmd_trace(args) -> int:
     """Where the time went in the profile's last run, from manifests only."""
     from .engine import trace as tr
@@ -550,6 +566,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     lk.add_argument("--from-cache", metavar="HF_HOME", help="resolve from a local hub cache folder instead of the hub")
     lk.set_defaults(func=cmd_lock)
+
+    si = sub.add_parser(
+        "standins",
+        help="write the rehearsal's stand-in hub cache (real repo ids and sizes, random weights) into HF_HOME",
+    )
+    si.add_argument("hf_home", metavar="HF_HOME", help="the folder to write (then: HF_HOME=it HF_HUB_OFFLINE=1)")
+    si.add_argument("--only", nargs="+", metavar="REPO", help="these repositories only (and what they need)")
+    si.set_defaults(func=cmd_standins)
 
     t = sub.add_parser("trace", parents=[common], help="where the time went in the last run (from manifests only)")
     fmt = t.add_mutually_exclusive_group()

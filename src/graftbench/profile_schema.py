@@ -32,8 +32,10 @@ class HubSuite:
 
     kind: Literal["hub"]
     repo_id: str
-    manifest: str  # data_hashes/<name>.json, repository-relative
-    revision: str | None = None  # the dataset commit sha; `fetch` refuses to run while it is null
+    # data_hashes/<name>.json, repository-relative; optional once the profile is locked (the lock
+    # holds every file's digest)
+    manifest: str | None = None
+    revision: str | None = None  # the dataset commit sha; null: the lock's (`graftbench lock`)
 
 
 @dataclass
@@ -126,6 +128,9 @@ class Backbone:
     batch: Batch
     pool_grid: int = field(metadata=POSITIVE)  # image tokens per camera = pool_grid^2
     pretrain: Pretrain | None = None  # null: the released checkpoint is the frozen base
+    # keep the first N layers of a released checkpoint's language model and expert (pi0.5 only): a
+    # rehearsal deviation on CPU, declared in the profile; left out (null): the checkpoint's depth
+    layers: int | None = field(default=None, metadata=POSITIVE)
 
 
 @dataclass

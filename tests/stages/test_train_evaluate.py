@@ -35,6 +35,7 @@ RUN_KEYS = {
     "n_values",
     "per_episode",
     "trainable_params",
+    "token_grid",
     "steps",
 }
 # what the engine joins into each line of the published log
@@ -49,7 +50,7 @@ PROVENANCE = {
     "settings",
     "notes",
 }
-TRAIN_KEYS = {"losses", "steps", "trainable_params", "encoder_path"}
+TRAIN_KEYS = {"losses", "steps", "trainable_params", "token_grid", "encoder_path"}
 
 
 def test_outputs_hold_only_what_the_inputs_determine(evaluated):

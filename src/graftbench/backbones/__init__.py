@@ -27,10 +27,12 @@ def is_local_variant(name: str, variant: str | None) -> bool:
 BACKBONE_INIT_SEED = 0
 
 
-def build(name: str, variant: str, graft, features, norm_stats=None, device: str = "cpu"):
+def build(name: str, variant: str, graft, features, norm_stats=None, device: str = "cpu", layers: int | None = None):
     """The policy with its graft. Random-weight variants are drawn from a fixed seed, so every
-    cell of the study grafts onto the same frozen backbone (as with a released checkpoint)."""
+    cell of the study grafts onto the same frozen backbone (as with a released checkpoint).
+    `layers` (`backbones.<name>.layers`, a declared deviation) is passed only when set."""
     import torch
 
     torch.manual_seed(BACKBONE_INIT_SEED)
-    return backbone_module(name).build(variant, graft, features, norm_stats, device)
+    extra = {} if layers is None else {"layers": layers}
+    return backbone_module(name).build(variant, graft, features, norm_stats, device, **extra)

@@ -72,6 +72,9 @@ class Adapter:
     native_channels: Callable[[nn.Module], int]
     native_connector: Callable[[nn.Module], nn.Module]  # owner -> the native projection
     drop_native: Callable[[nn.Module, bool], None]  # owner, keep_tower -> remove unused modules
+    # policy, checkpoint keys -> {policy key: checkpoint key}: how lerobot's own loader renames a
+    # released checkpoint's keys (None: unchanged)
+    remap_keys: Callable[[nn.Module, list[str]], dict[str, str]] | None = None
 
 
 _GRAFTED_CLASSES: dict[type, type] = {}
@@ -196,8 +199,7 @@ def load_base_weights(policy: nn.Module, state_dict: dict[str, torch.Tensor]) ->
     missing = sorted(set(own) - set(state_dict))
     unexpected = sorted(set(state_dict) - set(own))
     bad_missing = [k for k in missing if ".grafted_vision." not in k]
-    removed = ("vision_model.", "connector.", "vision_tower.", "multi_modal_projector.")
-    bad_unexpected = [k for k in unexpected if not any(r in k for r in removed)]
+    bad_unexpected = [k for k in unexpected if not any(r in k for r in REMOVED_NATIVE)]
     if bad_missing or bad_unexpected:
         raise RuntimeError(f"base checkpoint does not fit: missing {bad_missing[:5]}, unexpected {bad_unexpected[:5]}")
     policy.load_state_dict({k: v for k, v in state_dict.items() if k in own}, strict=False)
@@ -216,26 +218,76 @@ class Built:
     def vision(self) -> GraftedVision | None:
         return getattr(self.policy.adapter.vision_owner(self.policy), "grafted_vision", None)
 
+    def token_grid(self) -> str:
+        """ "<tokens>x<width>" of one camera's image tokens as the language model receives them
+        (e.g. 64x960 for SmolVLA, 256x2048 for pi0.5): one zero image through `embed_image`."""
+        cfg = self.policy.config
+        side = (getattr(cfg, "resize_imgs_with_padding", None) or getattr(cfg, "image_resolution", None))[0]
+        owner = self.policy.adapter.vision_owner(self.policy)
+        device = next(self.policy.parameters()).device
+        with torch.no_grad():
+            tokens = owner.embed_image(torch.zeros(1, 3, side, side, device=device))
+        return f"{tokens.shape[1]}x{tokens.shape[2]}"
+
 
 def released_checkpoint(repo_or_dir: str):
-    """A released checkpoint's config and weights (hub id, or a local copy of it)."""
-    from huggingface_hub import hf_hub_download
+    """A released checkpoint's config and the path of its weights: at the locked commit with its
+    files checked while a lock is pinned (graftbench.remote), else a local copy or the hub."""
     from lerobot.configs.policies import PreTrainedConfig
-    from safetensors.torch import load_file
 
-    config = PreTrainedConfig.from_pretrained(repo_or_dir)
-    path = Path(repo_or_dir) / "model.safetensors"
-    return config, load_file(path if path.is_file() else hf_hub_download(repo_or_dir, "model.safetensors"))
+    from .. import remote
+
+    if Path(repo_or_dir).is_dir():
+        folder = Path(repo_or_dir)
+    elif remote.active():
+        folder = remote.folder(repo_or_dir)
+    else:  # an unlocked hub id (tests, exploration): what the hub serves today
+        from huggingface_hub import snapshot_download
+
+        folder = Path(snapshot_download(repo_or_dir))
+    return PreTrainedConfig.from_pretrained(folder), folder / "model.safetensors"
 
 
-def construct(policy_cls, variant: str, local_config, common: dict, spec: GraftSpec):
+def load_base_file(policy: nn.Module, path: Path, adapter: Adapter, dropped=lambda key: False) -> None:
+    """Load a released checkpoint file into a grafted policy, tensor by tensor (the peak is the
+    policy plus one tensor, not a second copy of the checkpoint), with load_base_weights' rule:
+    only the graft's own parameters may be missing, and only the removed native modules' (or a
+    key `dropped` accepts: layers a declared depth reduction left out) may be unexpected."""
+    from safetensors import safe_open
+
+    own = policy.state_dict()
+    with safe_open(str(path), framework="pt") as f:
+        names = list(f.keys())
+        mapping = adapter.remap_keys(policy, names) if adapter.remap_keys else {k: k for k in names}
+        missing = sorted(set(own) - set(mapping))
+        unexpected = sorted(k for k in set(mapping) - set(own) if not dropped(k))
+        bad_missing = [k for k in missing if ".grafted_vision." not in k]
+        bad_unexpected = [k for k in unexpected if not any(r in k for r in REMOVED_NATIVE)]
+        if bad_missing or bad_unexpected:
+            raise RuntimeError(
+                f"{path}: base checkpoint does not fit: missing {bad_missing[:5]}, unexpected {bad_unexpected[:5]}"
+            )
+        with torch.no_grad():
+            for key in sorted(set(own) & set(mapping)):
+                own[key].copy_(f.get_tensor(mapping[key]))
+
+
+REMOVED_NATIVE = ("vision_model.", "connector.", "vision_tower.", "multi_modal_projector.")
+
+
+def construct(
+    policy_cls, variant: str, local_config, common: dict, spec: GraftSpec, dropped=lambda key: False, adjust=None
+):
     """The grafted policy from a local config (random weights), or from the released checkpoint
-    `variant` with the run's features and sizes (`common`) set on its config; -> (policy, config)."""
+    `variant` with the run's features and sizes (`common`) set on its config, then `adjust(config)`
+    (what the checkpoint loads in turn, at its locked commit); -> (policy, config)."""
     if local_config is not None:
         return policy_cls(local_config, graft=spec), local_config
-    config, state = released_checkpoint(variant)
+    config, weights = released_checkpoint(variant)
     for k, v in common.items():
         setattr(config, k, v)
+    if adjust is not None:
+        adjust(config)
     policy = policy_cls(config, graft=spec)
-    load_base_weights(policy, state)
+    load_base_file(policy, weights, policy_cls.adapter, dropped)
     return policy, config

@@ -255,7 +255,8 @@ class Workspace:
             exploratory = True
         files = {
             f.relative_to(self.root).as_posix(): self.store.memo.digest(f)
-            for f in glob_files(self.root, node.stage.files)
+            # "{profile}" in a glob: this profile's own file (data_hashes/{profile}.lock.json)
+            for f in glob_files(self.root, [g.replace("{profile}", self.profile.name) for g in node.stage.files])
         }
         comps = {
             "stage": node.stage.name,

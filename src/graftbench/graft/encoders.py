@@ -189,10 +189,28 @@ def build_encoder(
             raise ValueError(f"{path}: sha256 {digest} != expected {weights_sha256}")
         model = timm.create_model(spec.timm_id, pretrained=True, pretrained_cfg_overlay={"file": str(path)}, **kwargs)
     else:
+        overlay = locked_weights(spec.timm_id) if pretrained else None
+        if overlay:
+            kwargs["pretrained_cfg_overlay"] = overlay
         model = timm.create_model(spec.timm_id, pretrained=pretrained, **kwargs)
     enc = Encoder(spec, model)
     enc.requires_grad_(False)
     return enc.eval()
+
+
+def locked_weights(timm_id: str) -> dict | None:
+    """While a lock is pinned (graftbench.remote): timm's weights repository at its locked commit,
+    its files checked (`hf_hub_id@<commit>`, which timm resolves through huggingface_hub); a
+    repository the lock does not name is refused. None otherwise (timm resolves as usual)."""
+    import timm
+
+    from .. import remote
+
+    if not remote.active():
+        return None
+    hub_id = timm.models.get_pretrained_cfg(timm_id).hf_hub_id
+    remote.folder(hub_id)
+    return {"hf_hub_id": f"{hub_id}@{remote.revision(hub_id)}"}
 
 
 def add_lora(encoder: Encoder, rank: int, alpha: int | None = None) -> list[str]:

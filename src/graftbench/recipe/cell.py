@@ -67,7 +67,9 @@ def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dic
 def build_cell(
     cell: dict, spec: GraftSpec, backbone_cfg: dict, features: Features, norm_stats: dict, device: str
 ) -> Built:
-    return build(cell["backbone"], backbone_cfg["variant"], spec, features, norm_stats, device)
+    return build(
+        cell["backbone"], backbone_cfg["variant"], spec, features, norm_stats, device, backbone_cfg.get("layers")
+    )
 
 
 def collate(items: list[dict]) -> dict:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import functools
+import re
 
 from ..base import Built, GraftSpec, construct
 from ..features import Features, norm_stats_tensors
@@ -10,18 +12,24 @@ from .modeling import ADAPTER, GraftedPI05Policy
 from .tiny_patches import tiny_pi05
 
 RELEASED = "lerobot/pi05_base"
+TOKENIZER = "google/paligemma-3b-pt-224"  # what lerobot's pi0.5 processor loads (processor_pi05)
 LOCAL_VARIANTS = ("tiny",)  # random weights, generated here (tiny_patches)
 RESOLUTION = 224  # pi0.5's own input size, also the unified graft size
+GEMMA_LAYER = re.compile(r"(language_model|gemma_expert\.model)\.layers\.(\d+)\.")
 
 
-def build(variant: str, graft, features: Features, norm_stats=None, device: str = "cpu") -> Built:
-    """`variant`: 'tiny' (random weights, offline) or a released checkpoint id/folder."""
+def build(variant: str, graft, features: Features, norm_stats=None, device: str = "cpu", layers=None) -> Built:
+    """`variant`: 'tiny' (random weights, offline) or a released checkpoint id/folder. `layers`: keep
+    only the first N layers of the Gemma VLM and of the expert (a declared rehearsal deviation; the
+    joint attention needs both at the same depth); None keeps all 18."""
     from lerobot.policies.pi05 import PI05Config, make_pi05_pre_post_processors
 
     spec = GraftSpec.from_dict(graft)
     common = features.policy_config(device, image_resolution=(RESOLUTION, RESOLUTION))
     tiny = variant == "tiny"
-    with tiny_pi05() if tiny else contextlib.nullcontext():
+    if layers is not None and tiny:
+        raise ValueError("backbones.pi05.layers applies to a released checkpoint, not to the tiny variant")
+    with tiny_pi05() if tiny else _released(layers):
         local = (
             PI05Config(
                 paligemma_variant="tiny_vlm",
@@ -33,9 +41,41 @@ def build(variant: str, graft, features: Features, norm_stats=None, device: str 
             if tiny
             else None
         )
-        policy, config = construct(GraftedPI05Policy, variant, local, common, spec)
+        dropped = (lambda key: bool((m := GEMMA_LAYER.search(key)) and int(m.group(2)) >= layers)) if layers else None
+        policy, config = construct(
+            GraftedPI05Policy, variant, local, common, spec, dropped=dropped or (lambda k: False)
+        )
         pre, post = make_pi05_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)
 
 
-__all__ = ["ADAPTER", "GraftedPI05Policy", "LOCAL_VARIANTS", "RELEASED", "build", "tiny_pi05"]
+@contextlib.contextmanager
+def _released(layers: int | None):
+    """A released pi0.5: its tokenizer at the locked commit while a lock is pinned
+    (graftbench.remote), and the Gemma depth cut to `layers` when one is given."""
+    import lerobot.policies.pi05.modeling_pi05 as mp
+    import lerobot.policies.pi05.processor_pi05 as pp
+
+    from ... import remote
+
+    stock_get, stock_step = mp.get_gemma_config, pp.TokenizerProcessorStep
+    if layers is not None:
+
+        def get_gemma_config(variant):
+            cfg = stock_get(variant)
+            cfg.depth = min(cfg.depth, layers)
+            return cfg
+
+        mp.get_gemma_config = get_gemma_config
+    if remote.active():
+        from transformers import AutoTokenizer
+
+        tokenizer = AutoTokenizer.from_pretrained(remote.folder(TOKENIZER))
+        pp.TokenizerProcessorStep = functools.partial(stock_step, tokenizer=tokenizer)
+    try:
+        yield
+    finally:
+        mp.get_gemma_config, pp.TokenizerProcessorStep = stock_get, stock_step
+
+
+__all__ = ["ADAPTER", "GraftedPI05Policy", "LOCAL_VARIANTS", "RELEASED", "TOKENIZER", "build", "tiny_pi05"]

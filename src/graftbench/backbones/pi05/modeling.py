@@ -29,6 +29,26 @@ def _drop_native(owner: nn.Module, keep_tower: bool) -> None:
         owner.paligemma.model.vision_tower = nn.Identity()
 
 
+class _Key(str):
+    """A checkpoint key standing in for its tensor: lerobot's key fixer only renames and clones."""
+
+    def clone(self):
+        return self
+
+
+def _remap_keys(policy: nn.Module, names: list[str]) -> dict[str, str]:
+    """{policy key: checkpoint key}, renamed as lerobot's PI05Policy.from_pretrained renames a
+    released checkpoint (`_fix_pytorch_state_dict_keys`, then the "model." prefix)."""
+    import logging
+
+    logging.disable(logging.WARNING)  # it warns once per vision key that it might need handling
+    try:
+        fixed = policy._fix_pytorch_state_dict_keys({n: _Key(n) for n in names}, policy.config)
+    finally:
+        logging.disable(logging.NOTSET)
+    return {(k if k.startswith("model.") else f"model.{k}"): str(v) for k, v in fixed.items()}
+
+
 ADAPTER = Adapter(
     name="pi05",
     vision_owner=lambda policy: policy.model.paligemma_with_expert,
@@ -37,6 +57,7 @@ ADAPTER = Adapter(
     native_channels=lambda owner: owner.paligemma.config.vision_config.hidden_size,
     native_connector=lambda owner: owner.paligemma.model.multi_modal_projector,
     drop_native=_drop_native,
+    remap_keys=_remap_keys,
 )
 
 

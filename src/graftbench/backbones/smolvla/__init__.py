@@ -29,9 +29,20 @@ def build(variant: str, graft, features: Features, norm_stats=None, device: str 
     # lerobot prints "Reducing the number of VLM layers to N" for every policy it builds: the
     # configured depth, not news to the user, once per cell and worker
     with contextlib.redirect_stdout(io.StringIO()):
-        policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec)
+        policy, config = construct(GraftedSmolVLAPolicy, variant, local, common, spec, adjust=_released_config)
     pre, post = make_smolvla_pre_post_processors(config, dataset_stats=norm_stats_tensors(norm_stats))
     return Built(policy.to(device), pre, post, spec)
+
+
+def _released_config(config) -> None:
+    """A released checkpoint carries every VLM weight SmolVLA keeps (load_base_file refuses a missing
+    one), so the VLM is built from its config rather than loaded twice; its config, processor and
+    tokenizer come from `vlm_model_name` at the locked commit (graftbench.remote) when one is pinned."""
+    from ... import remote
+
+    config.load_vlm_weights = False
+    if remote.active():
+        config.vlm_model_name = str(remote.folder(config.vlm_model_name))
 
 
 __all__ = ["ADAPTER", "GraftedSmolVLAPolicy", "LOCAL_VARIANTS", "RELEASED", "VARIANTS", "build", "vlm_dir"]

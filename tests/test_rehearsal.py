@@ -1,0 +1,186 @@
+"""The paper path offline: stand-ins in huggingface_hub's cache layout, remote inputs loaded at
+their locked commit with their files checked, and (slow) one real-size SmolVLA P1 cell of the
+rehearsal profile end to end through the offline hub cache."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from graftbench import lock, remote, standins
+from graftbench.engine.errors import ConfigError
+from tests.conftest import ROOT
+
+
+@pytest.fixture
+def offline_cache(tmp_path, monkeypatch):
+    """An empty hub cache that huggingface_hub reads (offline) for the duration of a test."""
+    from huggingface_hub import constants
+
+    home = tmp_path / "hf"
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(home / "hub"))
+    monkeypatch.setattr(constants, "HF_HUB_OFFLINE", True)
+    return home
+
+
+def _stage(tmp_path, files: dict[str, str]) -> Path:
+    staged = tmp_path / "staged"
+    for rel, text in files.items():
+        (staged / rel).parent.mkdir(parents=True, exist_ok=True)
+        (staged / rel).write_text(text)
+    return staged
+
+
+def _lock(root: Path, profile: str, hf_home: Path, repo_id: str, repo_type: str = "model") -> dict:
+    commit, folder = lock.cached_snapshot(hf_home, lock.RemoteInput(repo_id, repo_type, "test"))
+    doc = {
+        "format": 1,
+        "profile": profile,
+        "inputs": {
+            repo_id: {"repo_type": repo_type, "revision": commit, "role": "t", "files": lock.file_digests(folder)}
+        },
+    }
+    lock.lock_path(root, profile).parent.mkdir(parents=True, exist_ok=True)
+    lock.lock_path(root, profile).write_text(json.dumps(doc))
+    return doc
+
+
+def test_published_stand_in_has_the_hub_layout_and_a_content_commit(tmp_path, offline_cache):
+    files = {"config.json": "{}", "sub/model.safetensors": "weights"}
+    commit = standins.publish(offline_cache, "model", "org/name", _stage(tmp_path, files))
+    repo = offline_cache / "hub" / "models--org--name"
+    assert (repo / "refs" / "main").read_text() == commit and lock.COMMIT.fullmatch(commit)
+    link = repo / "snapshots" / commit / "sub" / "model.safetensors"
+    assert link.is_symlink() and not os.path.isabs(os.readlink(link)) and link.read_text() == "weights"
+    assert commit == standins.standin_commit(
+        {rel: lock.sha256_file(repo / "snapshots" / commit / rel) for rel in files}
+    )
+    # the same bytes: the same commit; one byte more: another
+    again = standins.publish(offline_cache, "model", "org/name", _stage(tmp_path / "b", files))
+    assert again == commit
+    changed = standins.publish(
+        offline_cache, "model", "org/name", _stage(tmp_path / "c", {**files, "config.json": "{ }"})
+    )
+    assert changed != commit
+
+
+def test_a_locked_input_loads_at_its_commit_through_snapshot_download(tmp_path, offline_cache):
+    standins.publish(offline_cache, "model", "org/name", _stage(tmp_path, {"config.json": "{}"}))
+    doc = _lock(tmp_path, "p", offline_cache, "org/name")
+    with remote.pinned(tmp_path, "p"):
+        folder = remote.folder("org/name")
+        assert folder.name == doc["inputs"]["org/name"]["revision"] and (folder / "config.json").is_file()
+        with pytest.raises(ConfigError, match="other/repo: not locked"):
+            remote.folder("other/repo")
+    assert not remote.active()
+
+
+def test_drift_tag_and_missing_snapshot_are_one_line_each(tmp_path, offline_cache):
+    standins.publish(offline_cache, "model", "org/name", _stage(tmp_path, {"config.json": "{}"}))
+    doc = _lock(tmp_path, "p", offline_cache, "org/name")
+    path = lock.lock_path(tmp_path, "p")
+    commit = doc["inputs"]["org/name"]["revision"]
+    blob = (offline_cache / "hub" / "models--org--name" / "snapshots" / commit / "config.json").resolve()
+    blob.write_text('{"drifted": 1}')
+    with remote.pinned(tmp_path, "p"), pytest.raises(ConfigError) as err:
+        remote.folder("org/name")
+    assert "config.json" in str(err.value) and str(err.value).count("sha256") == 1
+    assert len([d for d in str(err.value).split() if lock.COMMIT.fullmatch(d[:40]) and len(d.strip(",")) == 64]) == 2
+    doc["inputs"]["org/name"]["revision"] = "v1.0"
+    path.write_text(json.dumps(doc))
+    with remote.pinned(tmp_path, "p"), pytest.raises(ConfigError, match="'v1.0' is not a 40-hex commit"):
+        remote.folder("org/name")
+    doc["inputs"]["org/name"]["revision"] = "f" * 40
+    path.write_text(json.dumps(doc))
+    with remote.pinned(tmp_path, "p"), pytest.raises(ConfigError, match="not in this hub cache") as err:
+        remote.folder("org/name")
+    assert "\n" not in str(err.value) and "hf download org/name --revision ffff" in str(err.value)
+
+
+def test_the_rehearsal_profile_reads_the_paper_inputs():
+    rehearsal = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
+    paper = yaml.safe_load((ROOT / "profiles" / "paper.yaml").read_text())
+    assert {e.repo_id for e in lock.remote_inputs(rehearsal)} == {e.repo_id for e in lock.remote_inputs(paper)}
+    assert set(standins.parts()) >= {e.repo_id for e in lock.remote_inputs(paper)} | {
+        standins.SMOLVLM,
+        standins.PALIGEMMA,
+    }
+    for key in ("frames", "split", "latency"):
+        assert (
+            rehearsal[key]["size" if key != "split" else "chunk"] == paper[key]["size" if key != "split" else "chunk"]
+        )
+    assert rehearsal["train"]["encoder_input"] == 224 and rehearsal["backbones"]["pi05"]["pool_grid"] == 16
+    assert rehearsal["backbones"]["pi05"]["batch"] == {"micro": 2, "accumulation": 4}
+    assert rehearsal["train"]["precision"] == paper["train"]["precision"]
+
+
+# ---- the CI slice: one real-size SmolVLA P1 cell through the offline hub cache ---------------
+SLICE_REPOS = [standins.SPATIAL, standins.SMOLVLA, "timm/vit_base_patch16_siglip_224.webli"]
+
+
+def _slice_profile() -> dict:
+    prof = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
+    prof["name"] = "slice"
+    prof["data"]["suites"] = {"spatial": prof["data"]["suites"]["spatial"]}
+    prof["backbones"] = {"smolvla": prof["backbones"]["smolvla"]}
+    for name, cfg in prof["encoders"].items():
+        if name not in ("native", "siglip_base"):
+            cfg["pretrained"] = False
+    prof["train"]["steps"] = 1
+    prof["train"]["threads"] = 1
+    prof["features"]["threads"] = 1
+    prof["matrix"] = {
+        "bases": [{"backbone": "smolvla", "suite": "spatial"}],
+        "features": [{"encoder": "siglip_base", "suite": "spatial"}],
+        "runs": [{"protocol": "P1", "backbone": "smolvla", "suite": "spatial", "encoder": "siglip_base", "seed": 42}],
+    }
+    return prof
+
+
+@pytest.mark.slow
+def test_ci_slice_real_size_smolvla_p1_through_the_offline_hub_cache(tmp_path):
+    """Stand-ins (cached across runs under $GRAFTBENCH_CACHE), lock from the cache, run to the
+    results log with HF_HUB_OFFLINE=1: the released-checkpoint loaders, the lock checks, 224 px
+    encoder input, the 8x8 grid of a real SmolVLA; the row shows the real sizes."""
+    from graftbench.backbones.generated import cache_root
+
+    hf_home = cache_root() / "standins-hub"
+    standins.write(hf_home, SLICE_REPOS, log=lambda *a: None)
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    for name in ("pipeline.yaml", "freeze.yaml"):
+        shutil.copy(ROOT / name, repo / name)
+    for name in ("profiles", "paper", "data_hashes", "stages"):
+        shutil.copytree(ROOT / name, repo / name, ignore=shutil.ignore_patterns("__pycache__", "*.lock.json"))
+    (repo / "profiles" / "slice.yaml").write_text(yaml.safe_dump(_slice_profile(), sort_keys=False))
+    env = dict(os.environ, HF_HOME=str(hf_home), HF_HUB_OFFLINE="1", PYTHONPATH=os.pathsep.join(sys.path))
+
+    def graftbench(*argv):
+        return subprocess.run(
+            [sys.executable, "-m", "graftbench.cli", *argv, "--root", str(repo), "--store", str(tmp_path / "store")],
+            capture_output=True,
+            text=True,
+            cwd=repo,
+            env=env,
+        )
+
+    refused = graftbench("run", "--profile", "slice", "--dry-run")
+    assert refused.returncode == 2 and "graftbench lock --profile slice" in refused.stderr
+    locked = graftbench("lock", "--profile", "slice", "--from-cache", str(hf_home))
+    assert locked.returncode == 0, locked.stderr
+    done = graftbench("run", "--profile", "slice", "evaluate", "--results", str(tmp_path / "results"))
+    assert done.returncode == 0, done.stderr[-3000:]
+    (row,) = (json.loads(line) for line in (tmp_path / "results" / "slice" / "runs.jsonl").read_text().splitlines())
+    assert row["trainable_params"] == 739_776 and row["token_grid"] == "64x960"
+    datasets = json.loads(next((tmp_path / "store" / "objects").glob("*/out/datasets.json")).read_text())
+    assert (
+        datasets["spatial"]["revision"]
+        == json.loads(lock.lock_path(repo, "slice").read_text())["inputs"][standins.SPATIAL]["revision"]
+    )
