@@ -1,6 +1,6 @@
 """The GPU check: one prepared script for a lent CUDA machine that cannot reach the hub.
 
-    python bench/gpu_check.py [--steps 10] [--work DIR]
+    python bench/gpu_check.py [--steps 5] [--work DIR]
 
 1. writes the stand-in hub cache (graftbench.standins: real repository ids, real sizes, random
    weights) for what one SmolVLA and one pi0.5 cell read, and locks it like the paper profile;
@@ -16,7 +16,7 @@
    (one GB10: SmolVLA about 9 min per 2,000-step run at 1.85 GB, pi0.5 about 5 h per run at 14.7 GB).
 
 Sized to finish in under 8 minutes on one H100 with the defaults (stand-ins ~3 min, of which the
-7 GB pi0.5 checkpoint most; 2 x (1 + 10) steps per backbone). Without CUDA it says so in one line
+7 GB pi0.5 checkpoint most; 2 x (1 + 5) steps per backbone). Without CUDA it says so in one line
 and exits 2. `--device cpu --backbones smolvla --steps 1` runs the same code on CPU (a self-test of
 the script, not a measurement). Random weights: the times and memory are the real sizes' cost;
 the losses mean nothing.
@@ -38,12 +38,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PROFILE = "gpucheck"
 PAPER = {"smolvla": {"s_per_run": 9 * 60, "gb": 1.85}, "pi05": {"s_per_run": 5 * 3600, "gb": 14.7}}
 PAPER_STEPS = 2000
-SIGLIP_REPO = "timm/vit_base_patch16_siglip_224.webli"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=10, help="timed bf16 steps per backbone and mode (default 10)")
+    ap.add_argument("--steps", type=int, default=5, help="timed bf16 steps per backbone and mode (default 5)")
     ap.add_argument("--work", help="working folder (default: a new temporary one, removed at the end)")
     ap.add_argument("--backbones", nargs="+", default=["smolvla", "pi05"], choices=["smolvla", "pi05"])
     ap.add_argument("--device", default="cuda", choices=["cuda", "cpu"], help="cpu: a self-test, not a result")
@@ -78,7 +77,7 @@ def _prepare(work: Path, hf_home: Path, backbones: list[str]) -> Path:
 
     from graftbench import lock, standins
 
-    needed = [standins.SPATIAL, SIGLIP_REPO] + [
+    needed = [standins.SPATIAL, standins.timm_repo("siglip_base")] + [
         {"smolvla": standins.SMOLVLA, "pi05": standins.PI05}[b] for b in backbones
     ]
     t0 = time.time()

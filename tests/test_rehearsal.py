@@ -122,7 +122,7 @@ def test_the_rehearsal_profile_reads_the_paper_inputs():
 
 
 # ---- the CI slice: one real-size SmolVLA P1 cell through the offline hub cache ---------------
-SLICE_REPOS = [standins.SPATIAL, standins.SMOLVLA, "timm/vit_base_patch16_siglip_224.webli"]
+SLICE_REPOS = [standins.SPATIAL, standins.SMOLVLA, standins.timm_repo("siglip_base")]
 
 
 def _slice_profile() -> dict:
@@ -146,12 +146,13 @@ def _slice_profile() -> dict:
 
 @pytest.mark.slow
 def test_ci_slice_real_size_smolvla_p1_through_the_offline_hub_cache(tmp_path):
-    """Stand-ins (cached across runs under $GRAFTBENCH_CACHE), lock from the cache, run to the
+    """Stand-ins (kept across runs under $GRAFTBENCH_CACHE/standins-hub, or the folder
+    $GRAFTBENCH_STANDINS_HUB names, e.g. the rehearsal's), lock from the cache, run to the
     results log with HF_HUB_OFFLINE=1: the released-checkpoint loaders, the lock checks, 224 px
     encoder input, the 8x8 grid of a real SmolVLA; the row shows the real sizes."""
     from graftbench.backbones.generated import cache_root
 
-    hf_home = cache_root() / "standins-hub"
+    hf_home = Path(os.environ.get("GRAFTBENCH_STANDINS_HUB") or cache_root() / "standins-hub")
     standins.write(hf_home, SLICE_REPOS, log=lambda *a: None)
     repo = tmp_path / "repo"
     repo.mkdir()

@@ -96,6 +96,15 @@ def timm_repos() -> dict[str, str]:
     return out
 
 
+def timm_repo(encoder: str) -> str:
+    """The hub repository of a candidate encoder's pretrained weights (e.g. siglip_base)."""
+    import timm
+
+    from .graft.encoders import ENCODERS
+
+    return timm.models.get_pretrained_cfg(ENCODERS[encoder].timm_id).hf_hub_id
+
+
 # ---- the hub cache layout ---------------------------------------------------------------------
 def repo_folder(hf_home: Path, repo_type: str, repo_id: str) -> Path:
     return Path(hf_home) / "hub" / f"{repo_type}s--{repo_id.replace('/', '--')}"

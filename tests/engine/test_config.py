@@ -136,14 +136,16 @@ def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
     assert (ws.store.out_dir(total.key) / "total.txt").read_text() == str(5 * (11 + 22 + 33))
 
 
-@pytest.mark.parametrize("profile", ["smoke", "paper"])
+@pytest.mark.parametrize("profile", ["smoke", "paper", "rehearsal"])
 def test_shipped_profiles_load(profile):
     from pathlib import Path
 
     from graftbench.engine.runner import Workspace
 
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
-    expected = ["steps", "optimizer", "pool_grid.pi05", "encoder_input"] if profile == "smoke" else []
+    expected = {"smoke": ["steps", "optimizer", "pool_grid.pi05", "encoder_input"], "rehearsal": ["steps"]}.get(
+        profile, []
+    )
     assert [d["constant"] for d in ws.deviations] == expected
 
 

@@ -570,6 +570,7 @@ class Workspace:
                 history=self._history(node, done) if node.stage.history else [],
                 scratch=self.store.root / "scratch" / key,
             )
+            _reset_peak_rss()  # nodes run one after another in one process: each manifest its own peak
             try:
                 fn = _load_entry(node.stage, self.root)
                 fn(ctx)
@@ -699,6 +700,17 @@ class Workspace:
             data = {}
         if any(data.get(k) != v for k, v in self._index.items()):
             write_json_atomic(path, {**data, **self._index})
+
+
+def _reset_peak_rss() -> None:
+    """Reset this process's resident-memory high-water mark (Linux: /proc/self/clear_refs "5"), so
+    the peak a manifest records is its node's, not the largest of every node run before it in the
+    same process. Elsewhere the peak stays the process's (best effort)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
 
 
 def _from_release(manifest: Manifest) -> bool:
