@@ -51,6 +51,13 @@ def gaps(rows: list[dict], encoder: str, seed: int) -> dict:
 def synthetic_note(datasets: dict) -> str:
     """A note naming the suites with a known (generated) truth, or "" if there are none."""
     synthetic = sorted(s for s, d in datasets.items() if d.get("kind") == "synthetic")
+    standin = sorted(s for s, d in datasets.items() if d.get("standin"))
+    if standin and not synthetic:  # the rehearsal (graftbench.standins)
+        return (
+            f"stand-in suites ({', '.join(standin)}: synthetic episodes under the LIBERO ids, read by "
+            "random-weight stand-ins of the released models): these gaps test the paper path's "
+            "machinery and say nothing about the encoders"
+        )
     if not synthetic:
         return ""
     return (

@@ -20,7 +20,7 @@ import shutil
 import time
 from pathlib import Path
 
-from graftbench import remote
+from graftbench import remote, standins
 from graftbench.atomic import write_json_atomic
 from graftbench.data import hashes, lerobot_io, synthetic
 from graftbench.engine.context import StageContext
@@ -128,6 +128,7 @@ def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: P
                 "leave it null (the lock pins it) or re-lock",
             )
         revision = commit
+    standin = locked and standins.is_standin(remote.entry(repo_id))
     if not revision:
         raise ConfigError(
             ctx.profile_path,
@@ -168,7 +169,10 @@ def _hub(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: P
     if manifest is not None:
         _verify_or_keep(ctx, ctx.out / folder, manifest_path)
     # the params say where the copy came from; the resolved path (hub cache, home folder) is this machine's
-    return folder, {"revision": revision, "source": f"{source}/{repo_id}" if source else "hub"}, str(src)
+    extra = {"revision": revision, "source": f"{source}/{repo_id}" if source else "hub"}
+    if standin:  # a rehearsal stand-in (graftbench.standins): synthetic episodes under the real id
+        extra["standin"] = True
+    return folder, extra, str(src)
 
 
 def _link_tree(src: Path, dest: Path) -> None:

@@ -30,6 +30,12 @@ RANDOM_WEIGHTS_NOTE = (
     "exercises the pipeline; the rankings carry no meaning about the encoders."
 )
 RANDOM_WEIGHTS_CAVEAT = "random weights / synthetic suites"
+STANDIN_NOTE = (
+    "Profile {profile}: every remote input is a stand-in (docs/rehearsal.md): the released "
+    "checkpoints and the encoders at their real sizes with random weights, synthetic episodes under "
+    "the LIBERO repository ids. Every number here exercises the paper path at real sizes; the "
+    "rankings carry no meaning about the encoders."
+)
 
 
 def _rows(ctx: StageContext) -> tuple[list[tuple[dict, object]], str]:
@@ -79,6 +85,7 @@ def compute(
     source: str,
     released_path,
     random: bool = True,
+    note: str | None = None,
 ) -> dict:
     """`study`: freeze.yaml's study block (headline_pair, controls); `source`: the results' name;
     `released_path`: the repository's paper/released.yaml (a declared file of this stage)."""
@@ -95,7 +102,7 @@ def compute(
     return {
         "profile": profile,
         "study": {"headline_pair": list(pair), "controls": dict(study["controls"])},
-        "note": RANDOM_WEIGHTS_NOTE.format(profile=profile) if random else "",
+        "note": (note or RANDOM_WEIGHTS_NOTE.format(profile=profile)) if random else "",
         "cells": [
             {"backbone": b, "suite": s, "encoder": e, "protocol": p, **c} for (b, s, e, p), c in sorted(summary.items())
         ],
@@ -211,6 +218,8 @@ def run(ctx: StageContext) -> None:
     gaps = json.loads((ctx.input("controls") / "controls.json").read_text())["gaps"]
     latency = json.loads((ctx.input("latency") / "latency.json").read_text())
     ref = ctx.result_ref("runs.jsonl")
+    datasets = json.loads((ctx.input("fetch") / "datasets.json").read_text())
+    standin = any(d.get("standin") for d in datasets.values())  # the rehearsal's stand-ins
     stats = compute(
         rows,
         gaps,
@@ -220,7 +229,8 @@ def run(ctx: StageContext) -> None:
         ctx.profile,
         ref,
         ctx.root / "paper" / "released.yaml",
-        random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)),
+        random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)) or standin,
+        STANDIN_NOTE.format(profile=ctx.profile) if standin else None,
     )
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root)

@@ -116,6 +116,13 @@ def standin_commit(files: dict[str, str]) -> str:
     return hashlib.sha1(("graftbench stand-in\n" + listing).encode()).hexdigest()
 
 
+def is_standin(locked: dict) -> bool:
+    """True if a lock entry ({revision, files: {path: {size, sha256}}}) is a stand-in: its commit is
+    the stand-in commit of its files (a hub commit never is)."""
+    files = {rel: f["sha256"] for rel, f in (locked.get("files") or {}).items()}
+    return bool(files) and locked.get("revision") == standin_commit(files)
+
+
 def publish(hf_home: Path, repo_type: str, repo_id: str, staged: Path) -> str:
     """Move a staged folder into the cache as one snapshot (blobs named by sha256, relative
     symlinks, refs/main); returns its commit. Any earlier snapshot of the repository is removed."""
