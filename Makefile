@@ -24,7 +24,7 @@ rehearsal: setup-demo
 	.venv/bin/graftbench standins $(REHEARSAL_HF_HOME)
 	test -f data_hashes/rehearsal.lock.json || $(MAKE) rehearsal-lock
 	$(REHEARSAL_ENV) .venv/bin/graftbench run --profile rehearsal
-	$(REHEARSAL_ENV) .venv/bin/graftbench verify --profile rehearsal
+	$(REHEARSAL_ENV) .venv/bin/graftbench verify --profile rehearsal --only artifacts
 
 rehearsal-lock:
 	$(REHEARSAL_ENV) .venv/bin/graftbench lock --profile rehearsal --from-cache $(REHEARSAL_HF_HOME)

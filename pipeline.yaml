@@ -116,7 +116,7 @@ stages:
     entry: stages.stats:run
     needs: [evaluate, controls, latency, fetch]
     params: [stats, encoders, backbones]
-    files: [paper/released.yaml]
+    files: [paper/released.yaml, "data_hashes/{profile}.lock.json"]
     outputs: [stats.json, generated/tab_main.tex, generated/fig_ranking.png, generated/fig_ranking.pdf]
     publish: [stats.json]
 

@@ -17,6 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from graftbench import lock
 from graftbench.atomic import write_json_atomic
 from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import ENCODERS
@@ -233,7 +234,7 @@ def run(ctx: StageContext) -> None:
         STANDIN_NOTE.format(profile=ctx.profile) if standin else None,
     )
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
-    stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root)
+    stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root, lock.load(ctx.root, ctx.profile))
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])
     stats["exploratory"] = ctx.exploratory
     stats["from_release"] = ctx.from_release  # `graftbench run --heads`: the heads were not trained here

@@ -65,6 +65,9 @@ def test_published_stand_in_has_the_hub_layout_and_a_content_commit(tmp_path, of
     # the same bytes: the same commit; one byte more: another
     again = standins.publish(offline_cache, "model", "org/name", _stage(tmp_path / "b", files))
     assert again == commit
+    folder = repo / "snapshots" / commit
+    assert standins.is_standin({"revision": commit, "files": lock.file_digests(folder)})
+    assert not standins.is_standin({"revision": "a" * 40, "files": lock.file_digests(folder)})
     changed = standins.publish(
         offline_cache, "model", "org/name", _stage(tmp_path / "c", {**files, "config.json": "{ }"})
     )

@@ -296,7 +296,9 @@ def _results_rows(ws, released: Path | None = None) -> list[dict]:
             }
         )
     else:
-        out += cmp.data_checks(ws.store.out_dir(ref["key"]) / "datasets.json", ws.root)
+        from . import lock
+
+    out += cmp.data_checks(ws.store.out_dir(ref["key"]) / "datasets.json", ws.root, lock.load(ws.root, ws.profile.name))
     return out
 
 

@@ -103,13 +103,18 @@ def stamp_checks(rows: list[dict], freeze_digest: str) -> dict:
     }
 
 
-def data_checks(datasets_json: Path, root: Path) -> list[dict]:
-    """Re-hash every fetched suite against its committed manifest."""
+def data_checks(datasets_json: Path, root: Path, lock_doc: dict | None = None) -> list[dict]:
+    """Re-hash every fetched suite against its committed manifest, or, for a locked hub suite
+    without one, against the profile's lock (`lock_doc`, data_hashes/<profile>.lock.json)."""
     from ..data.hashes import DataIntegrityError, verify_against
 
     datasets = json.loads(datasets_json.read_text())
     out = []
     for suite, d in sorted(datasets.items()):
+        locked = (lock_doc or {}).get("inputs", {}).get(d.get("repo_id"))
+        if not d.get("manifest") and locked:
+            out.append(_lock_check(suite, d, locked, datasets_json.parent / d["folder"]))
+            continue
         row = {
             "id": f"data:{suite}",
             "where": d["manifest"],
@@ -122,6 +127,22 @@ def data_checks(datasets_json: Path, root: Path) -> list[dict]:
         except (DataIntegrityError, OSError) as exc:
             out.append({**row, "recomputed": str(exc)[:200], "status": "fail"})
     return out
+
+
+def _lock_check(suite: str, d: dict, locked: dict, folder: Path) -> dict:
+    from ..lock import file_digests
+
+    row = {
+        "id": f"data:{suite}",
+        "where": f"{d['repo_id']}@{locked['revision'][:12]} (lock)",
+        "released": locked["revision"][:12],
+        "tolerance": "exact",
+    }
+    actual = file_digests(folder)
+    bad = sorted(rel for rel in set(actual) | set(locked["files"]) if actual.get(rel) != locked["files"].get(rel))
+    if bad:
+        return {**row, "recomputed": f"{len(bad)} file(s) differ from the lock, first {bad[0]}", "status": "fail"}
+    return {**row, "recomputed": "all files match", "status": "pass"}
 
 
 def stamp_rows(rows: list[dict], freeze_digest: str, profile: str) -> list[dict]:
