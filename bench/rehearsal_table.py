@@ -18,11 +18,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def rows(store: Path, profile: str) -> list[dict]:
+def rows(store: Path, profile: str, results: Path | None = None) -> list[dict]:
+    """The profile's nodes (those results/<profile>/artifacts.json names, if it exists)."""
+    index = (results or ROOT / "results") / profile / "artifacts.json"
+    current = {Path(v).parent.name for v in json.loads(index.read_text()).values()} if index.is_file() else None
     out = []
     for path in sorted((store / "objects").glob("*/manifest.json")):
         m = json.loads(path.read_text())
-        if m.get("profile") != profile:
+        if m.get("profile") != profile or (current is not None and path.parent.name not in current):
             continue
         ex = m.get("execution") or {}
         out.append(

@@ -132,7 +132,8 @@ def _slice_profile() -> dict:
     prof = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
     prof["name"] = "slice"
     prof["data"]["suites"] = {"spatial": prof["data"]["suites"]["spatial"]}
-    prof["backbones"] = {"smolvla": prof["backbones"]["smolvla"]}
+    pi05 = {k: v for k, v in prof["backbones"]["pi05"].items() if k != "layers"}
+    prof["backbones"]["pi05"] = {**pi05, "variant": "tiny"}  # bound constants stay; not a remote input, not run
     for name, cfg in prof["encoders"].items():
         if name not in ("native", "siglip_base"):
             cfg["pretrained"] = False
