@@ -9,6 +9,8 @@
 #   outputs  files the stage must write (checked before anything is published)
 #   matrix   name of a cell list under the profile's `matrix:`; one cache entry per cell
 #   publish  outputs copied to results/<profile>/ (stable paths for people and scripts)
+#   estimate module:function(cell, params) -> expected seconds of a node the store has no time for
+#            yet (the progress line's ETA, and which ready node starts first: the longest path)
 #   planned  declared, not implemented yet: `graftbench run` stops before it and says so
 version: 1
 
@@ -76,6 +78,7 @@ stages:
     params: ["backbones.{backbone}", data.features, frames.size, train.threads]
     matrix: bases
     files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
+    estimate: stages.backbone:estimate_s
     outputs: [base.json]
 
   train:
@@ -85,6 +88,7 @@ stages:
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
+    estimate: stages.train:estimate_s
     outputs: [trainable.safetensors, graft.json, train.json]
 
   evaluate:
@@ -105,7 +109,7 @@ stages:
     publish: [controls.json]
 
   latency:
-    description: batch-1 224x224 forward latency of each candidate encoder (median of 100), labelled with the device
+    description: batch-1 224x224 forward latency of each candidate encoder (median of latency.iterations), labelled with the device
     entry: stages.latency:run
     params: [latency, encoders]
     outputs: [latency.json]

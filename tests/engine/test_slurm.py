@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import ROOT, SMOKE_CELLS
 
 
@@ -28,6 +30,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
     assert sorted(report.ran) == ["gen", "square[x=1]", "square[x=3]"]
     assert list(report.failed) == ["square[x=2]"] and "always fails" in report.failed["square[x=2]"]
     assert "attempt 2" in err and err.count("submitted") == 3  # gen; the 3 cells; the retry of one
+    assert "[4/4 nodes]" in err  # the progress line counts SLURM jobs as they end (the failed cell too)
     assert toy.executions().count("square[x=2]") == 2 and toy.executions().count("square[x=1]") == 1
     ids = subprocess.run(
         ["sacct", "-n", "-X", "-o", "JobID,State", "--parsable2"], capture_output=True, text=True
@@ -35,6 +38,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
     assert "COMPLETED" in ids and "FAILED" in ids
 
 
+@pytest.mark.slow  # a real smoke cell through sbatch: minutes (`make test-slow`, CI runs it)
 def test_a_smoke_cell_on_slurm(evaluated, slurm, tmp_path):
     """A real training cell, submitted by the CLI; the job publishes into the shared store."""
     cell = SMOKE_CELLS["smolvla"].replace("seed=42", "seed=43")
