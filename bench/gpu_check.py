@@ -94,8 +94,10 @@ def _prepare(work: Path, hf_home: Path, backbones: list[str]) -> Path:
     prof = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
     prof["name"] = PROFILE
     prof["data"]["suites"] = {"spatial": prof["data"]["suites"]["spatial"]}
-    prof["backbones"] = {b: prof["backbones"][b] for b in backbones}
-    prof["backbones"].get("pi05", {}).pop("layers", None)  # full depth
+    prof["backbones"]["pi05"].pop("layers", None)  # full depth
+    for b in prof["backbones"]:
+        if b not in backbones:  # its bound constants stay; a local variant: not a remote input, not run
+            prof["backbones"][b]["variant"] = "tiny"
     for name, cfg in prof["encoders"].items():
         if name not in ("native", "siglip_base"):
             cfg["pretrained"] = False
