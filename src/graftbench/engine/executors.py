@@ -85,9 +85,12 @@ class LocalExecutor:
     def running(self) -> list[str]:
         return [e.node.label for e in self.futures.values()] + [q[0].node.label for q in self.queued]
 
-    def submit(self, entry, done, force: bool) -> None:
+    def submit(self, entry, done, force: bool, alone: bool = False) -> None:
+        """`alone`: nothing else runs or is ready, so every other node waits for this one; it then
+        runs in this process, as with one worker (no worker to start, and a kill of this process
+        stops it)."""
         self._start()
-        if self.workers == 1:
+        if self.workers == 1 or (alone and not self.futures):
             self.queued.append((entry, done, force))
             return
         if self.pool is None:
@@ -160,9 +163,18 @@ def _visible_gpus() -> list[str]:
 
 
 def _claim_device(slots) -> None:
-    """Worker initialiser: pin this process to one GPU (or none) before torch touches CUDA."""
+    """Worker initialiser: pin this process to one GPU (or none) before torch touches CUDA, and
+    die with the submitting process (Linux), so that killing `graftbench run` never leaves a
+    worker computing on: its node publishes nothing, and its checkpoints let a re-run resume."""
     import os
 
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: a killed run's workers finish their node; the per-key lock keeps it safe
     device = slots.get()
     if device is not None:
         os.environ["CUDA_VISIBLE_DEVICES"] = device
@@ -195,7 +207,7 @@ class SlurmExecutor:
     def running(self) -> list[str]:
         return [e.node.label for e, _ in self.pending]
 
-    def submit(self, entry, done, force: bool) -> None:
+    def submit(self, entry, done, force: bool, alone: bool = False) -> None:
         self.pending.append((entry, force))
 
     def close(self, cancel: bool = False) -> None:

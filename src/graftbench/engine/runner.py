@@ -379,7 +379,8 @@ class Workspace:
                 ready.sort(key=lambda e: -priority[e.node.label])  # the longest path to the end first
                 while ready and runner.free() > 0:
                     entry = ready.pop(0)
-                    runner.submit(entry, done, force=entry.node.stage.name in forced)
+                    alone = not ready and not runner.running()
+                    runner.submit(entry, done, force=entry.node.stage.name in forced, alone=alone)
                 if not runner.running():
                     if waiting and not ready:  # cannot happen in a DAG; never spin
                         raise StageFailed(next(iter(waiting)), "its upstream nodes never settled")
