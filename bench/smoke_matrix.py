@@ -4,8 +4,8 @@ Every stage (fetch, split, frames, 8 feature caches, 4 tiny bases, 70 train and 
 cells, controls, latency, stats, resources, the PDF) runs in a fresh temporary store with the
 profile's local workers (2 on the smoke profile: one per core, one thread each). Prints the node
 time per stage (from the store's manifests), the smoke signal (controls.json: on each backbone
-the spatial suite's zero-image and shuffled-image cells worse than SigLIP P1, and the object
-suite's shuffle gap smaller than the spatial one), and ends with
+the spatial suite's zero-image and shuffled-image cells clearly worse than SigLIP P1, and the
+object suite's shuffle gap much smaller than the spatial one; thresholds below), and ends with
 `RESULT smoke_matrix_s=... cells=... signal=ok|lost ...` (target: smoke_matrix_s <= 480 on 2 cores).
 """
 
@@ -25,13 +25,23 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 480.0
 
 
+# "clearly worse" and "much smaller", as numbers: the smoke profile's settings gave zero-image gaps
+# of +27-29% and shuffled-image gaps of +7-38% on spatial, object shuffle gaps of -0.2 to -1.5%
+# (docs/smoke-signal.md); a run whose spatial zero gap fell to +7% passed a looser test unnoticed
+MIN_ZERO_GAP, MIN_SHUFFLE_GAP, OBJECT_SHUFFLE_SHARE = 0.10, 0.05, 0.5
+
+
 def signal(controls: dict) -> tuple[bool, list[str]]:
-    """(criterion holds, one line per backbone) from controls.json's gaps."""
+    """(criterion holds, one line per backbone) from controls.json's gaps: on spatial the zero-image
+    gap at least MIN_ZERO_GAP and the shuffled-image gap at least MIN_SHUFFLE_GAP, on object a
+    shuffle gap below OBJECT_SHUFFLE_SHARE of the spatial one."""
     gaps, ok, lines = controls["gaps"], True, []
     for backbone in sorted({key.split("/")[0] for key in gaps}):
         spatial, obj = gaps.get(f"{backbone}/spatial", {}), gaps.get(f"{backbone}/object", {})
         zs, ss, so = spatial.get("vision_gap"), spatial.get("shuffle_gap"), obj.get("shuffle_gap")
-        holds = None not in (zs, ss, so) and zs > 0 and ss > 0 and so < ss
+        holds = (
+            None not in (zs, ss, so) and zs >= MIN_ZERO_GAP and ss >= MIN_SHUFFLE_GAP and so < OBJECT_SHUFFLE_SHARE * ss
+        )
         ok = ok and holds
         shown = [f"{g:+.1%}" if g is not None else "n/a" for g in (zs, ss, so)]
         lines.append(

@@ -57,12 +57,12 @@ backbones:
     variant: tiny
     batch: {micro: 8, accumulation: 1}
     pool_grid: 8
-    pretrain: {steps: 500, lr: 1.0e-3, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
   pi05:
     variant: tiny
     batch: {micro: 2, accumulation: 4}
     pool_grid: 8             # deviation (below): 2 x 64 image tokens, as the tiny tower makes natively
-    pretrain: {steps: 500, lr: 1.0e-3, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
 
 encoders:
   native: {pretrained: true}   # the backbone's own tower: its weights come with the backbone

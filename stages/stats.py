@@ -6,7 +6,8 @@ training-loss channel from its MCAP log, and the fetched datasets (re-hashed). N
 recomputed from a model. The study's vocabulary -- the headline encoder pair, the controls'
 reference encoder and seed -- comes from freeze.yaml's `study` block. Writes stats.json (all
 numbers), generated/*.tex (tables, for the report) and generated/fig_*.{png,pdf} (figures, each
-naming the results it came from).
+naming the results it came from). A profile with a planted encoder order (`stats.calibration`)
+also gets the calibration check (graftbench.stats.calibration) and its table.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from graftbench.atomic import write_json_atomic
 from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import ENCODERS
 from graftbench.recipe import mcap_log
-from graftbench.stats import bootstrap, figures, latex, released, tables
+from graftbench.stats import bootstrap, calibration, figures, latex, released, tables
 from graftbench.stats.compare import compare, data_checks, random_weights
 
 RANDOM_WEIGHTS_NOTE = (
@@ -191,6 +192,8 @@ def write_tables(stats: dict, out) -> list[str]:
             },
         ),
     }
+    if stats.get("calibration"):
+        parts["tab_calibration.tex"] = latex.calibration_section(stats["calibration"])
     for name, text in parts.items():
         (out / name).write_text(text)
     note = stats["note"].replace("_", r"\_")
@@ -233,6 +236,11 @@ def run(ctx: StageContext) -> None:
         random_weights(ctx.p("encoders", dict), ctx.p("backbones", dict)) or standin,
         STANDIN_NOTE.format(profile=ctx.profile) if standin else None,
     )
+    planted = ctx.p("stats", dict).get("calibration")
+    if planted:  # the calibration profile: is the order planted by construction recovered?
+        stats["calibration"] = calibration.check(
+            rows, planted["planted"], planted.get("close_fraction", 0.25), ctx.p("stats.bootstrap", dict)
+        )
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root, lock.load(ctx.root, ctx.profile))
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])

@@ -42,6 +42,24 @@ def smoke(tmp_path_factory):
     return ws
 
 
+def reduced_run(base: str, name: str, matrix: dict, store: Path, folder: Path, targets=("paper",)):
+    """profiles/<base>.yaml renamed `name`, with `matrix` and 5 latency iterations, run to `targets`
+    on `store` (the session's smoke store, so its data, frames and bases are reused)."""
+    import yaml
+
+    from graftbench.engine.runner import Workspace
+
+    profile = yaml.safe_load((ROOT / "profiles" / f"{base}.yaml").read_text())
+    profile.update(name=name, matrix=matrix)
+    profile["latency"]["iterations"] = 5
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(profile))
+    ws = Workspace(ROOT, str(path), store_root=store)
+    report = ws.run(list(targets))
+    assert not report.failed, report.failed
+    return ws
+
+
 def out_dir(ws, stage: str, cell_id: str | None = None) -> Path:
     return ws.store.out_dir(ws.store.read_ref(ws.profile.name, stage, cell_id)["key"])
 

@@ -272,17 +272,20 @@ def _load_released(path: Path) -> dict:
 
 
 def _results_rows(ws, released: Path | None = None) -> list[dict]:
-    """results/<profile>/runs.jsonl against the released cells and top-1s; stamps; data digests.
-    The released numbers are those of the workspace's repository (paper/released.yaml)."""
+    """results/<profile>/runs.jsonl against the released cells and top-1s (or, for a profile with a
+    planted encoder order, against that order); stamps; data digests. The released numbers are
+    those of the workspace's repository (paper/released.yaml)."""
     from .stats import compare as cmp
 
     rows = cmp.load_rows(ws.results_dir / "runs.jsonl")
-    values = _load_released(released or ws.root / "paper" / "released.yaml")["values"]
-    random = cmp.random_weights(ws.profile.get("encoders"), ws.profile.get("backbones"))
-    caveat = f"profile {ws.profile.name}: random weights / synthetic suites" if random else ""
-    out = cmp.compare(rows, values, ws.profile.name, caveat=caveat) + cmp.stamp_rows(
-        rows, ws.freeze_digest, ws.profile.name
-    )
+    calibration = _calibration_rows(ws, rows)
+    out = []
+    if not calibration:  # a planted order is that profile's expected result, not the paper's table
+        values = _load_released(released or ws.root / "paper" / "released.yaml")["values"]
+        random = cmp.random_weights(ws.profile.get("encoders"), ws.profile.get("backbones"))
+        caveat = f"profile {ws.profile.name}: random weights / synthetic suites" if random else ""
+        out += cmp.compare(rows, values, ws.profile.name, caveat=caveat)
+    out += cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name) + calibration
     ref = ws.store.read_ref(ws.profile.name, "fetch", "_")
     if ref is None:
         out.append(
@@ -300,6 +303,32 @@ def _results_rows(ws, released: Path | None = None) -> list[dict]:
 
     out += cmp.data_checks(ws.store.out_dir(ref["key"]) / "datasets.json", ws.root, lock.load(ws.root, ws.profile.name))
     return out
+
+
+def _calibration_rows(ws, rows: list[dict]) -> list[dict]:
+    """A profile with a planted encoder order (stats.calibration): one row per backbone and suite,
+    failing where the results log does not recover the planted order (graftbench.stats.calibration)."""
+    planted = (ws.profile.get("stats") or {}).get("calibration")
+    if not planted:
+        return []
+    from .stats import calibration
+
+    cal = calibration.check(
+        rows, planted["planted"], planted.get("close_fraction", 0.25), ws.profile.get("stats.bootstrap")
+    )
+    where = f"results/{ws.profile.name}/runs.jsonl"
+    return [
+        {
+            "id": f"calibration:{key}",
+            "where": where,
+            "released": " < ".join("~".join(t) for t in cal["planted"][key.split("/")[1]]),
+            "recomputed": " < ".join(c.get("recovered_order") or ["not run"]),
+            "tolerance": "planted order",
+            "status": "pass" if c["recovered"] else "fail",
+            "note": "; ".join(c["why"]),
+        }
+        for key, c in cal["cells"].items()
+    ]
 
 
 def cmd_inspect(args) -> int:

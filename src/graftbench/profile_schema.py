@@ -169,8 +169,19 @@ class Bootstrap:
 
 
 @dataclass
+class Calibration:
+    """A planted encoder order (graftbench.stats.calibration): per suite, tiers best first."""
+
+    planted: dict[str, list[list[str]]]  # suite -> tiers of encoders; a tier's members are close together
+    close_fraction: float = field(
+        default=0.25, metadata={"gt": 0, "lt": 1}
+    )  # "close": within this share of the suite's span
+
+
+@dataclass
 class Stats:
     bootstrap: Bootstrap
+    calibration: Calibration | None = None  # the calibration profile's planted order; null elsewhere
 
 
 # ---- where it runs -------------------------------------------------------------------------
@@ -213,3 +224,4 @@ class Profile:
     description: str = ""
     executor: Executor = field(default_factory=Executor)
     freeze_overrides: dict[str, str] = field(default_factory=dict)  # frozen constant -> why this profile deviates
+    exploratory: str | None = None  # why this profile's cells lie outside freeze.yaml (it always runs --exploratory)

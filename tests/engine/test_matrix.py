@@ -65,6 +65,25 @@ def test_exploratory_cells_are_labelled_downstream(toy):
     assert ok_cell.exploratory is False
 
 
+def test_a_profile_that_declares_itself_exploratory_runs_without_the_flag(toy):
+    """`exploratory: <reason>` in the profile (the calibration profile's ladder): cells outside the
+    freeze list run, labelled, with no --exploratory; an empty reason is refused by type."""
+    _study_toy(toy, {"design": "D1", "method": ["e3"], "trial": [1]})
+    prof = toy.profile()
+    prof["exploratory"] = "a ladder outside the registered methods"
+    toy.set_profile(prof)
+    proc = toy.cli("run", "total")
+    assert proc.returncode == 0, proc.stderr
+    ws = toy.ws()
+    assert ws.exploratory
+    total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
+    assert total.exploratory is True
+    prof["exploratory"] = ["not", "a reason"]
+    toy.set_profile(prof)
+    proc = toy.cli("run", "total")
+    assert proc.returncode != 0 and "exploratory" in proc.stderr and "Traceback" not in proc.stderr
+
+
 def test_registered_defaults_and_additions_follow_the_freeze_list(tmp_path):
     freeze = tmp_path / "freeze.yaml"
     freeze.write_text("""

@@ -161,10 +161,17 @@ def test_ctrl_c_during_a_node_says_where_and_that_a_rerun_resumes(toy):
     prof["slow"]["seconds"] = 30.0
     toy.set_profile(prof)
     env = dict(__import__("os").environ, PYTHONPATH=str(toy.root))
+    # a suite started in the background (`pytest &` with no job control) inherits SIGINT ignored,
+    # and Python then installs no KeyboardInterrupt handler: the child installs it first, as a
+    # run started from a terminal has it
+    ctrl_c = (
+        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "sys.argv[0] = 'graftbench'; runpy.run_module('graftbench.cli', run_name='__main__')"
+    )
     cmd = [
         sys.executable,
-        "-m",
-        "graftbench.cli",
+        "-c",
+        ctrl_c,
         "run",
         "slow",
         "--profile",

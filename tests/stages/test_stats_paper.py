@@ -13,9 +13,8 @@ import shutil
 import subprocess
 
 import pytest
-import yaml
 
-from ..conftest import ROOT
+from ..conftest import reduced_run
 from .test_train_evaluate import RUN_KEYS
 
 MINI_MATRIX = {
@@ -30,17 +29,7 @@ MINI_MATRIX = {
 
 @pytest.fixture(scope="module")
 def reported(evaluated, tmp_path_factory):
-    from graftbench.engine.runner import Workspace
-
-    profile = yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())
-    profile.update(name="mini", matrix=MINI_MATRIX)
-    profile["latency"]["iterations"] = 5
-    path = tmp_path_factory.mktemp("profiles") / "mini.yaml"
-    path.write_text(yaml.safe_dump(profile))
-    ws = Workspace(ROOT, str(path), store_root=evaluated.store.root)
-    report = ws.run(["paper"])
-    assert not report.failed, report.failed
-    return ws
+    return reduced_run("smoke", "mini", MINI_MATRIX, evaluated.store.root, tmp_path_factory.mktemp("profiles"))
 
 
 def _out(ws, stage):

@@ -157,6 +157,10 @@ def test_confounds_against_the_grafting_rank():
     assert c["latency_ms"] == pytest.approx(-0.8)
     # ImageNet ranks 4, 3, 2, 1 vs 2, 3, 4, 1: sum d^2 = 8, rho = 1 - 6*8/60
     assert c["imagenet_top1"] == pytest.approx(0.2)
+    # one architecture behind four views (the calibration ladder): equal sizes, no ImageNet score
+    same = {e: {"params_m": 22.1, "imagenet_top1": None, "latency_ms": m["latency_ms"]} for e, m in meta.items()}
+    c = tables.confounds(tables.cell_summary(FOUR), same)["smolvla/object"]
+    assert "params_m" not in c and "imagenet_top1" not in c and c["latency_ms"] == pytest.approx(-0.8)
 
 
 def test_seed_sufficiency_by_hand():

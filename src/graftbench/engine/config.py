@@ -40,7 +40,16 @@ PIPELINE_FIELDS = {
     "preflight": list,  # "module:function"s called with the workspace before a run does anything
     "release": dict,  # stages: what `export` bundles and `run --heads` takes; card: module:function
 }
-PROFILE_ENGINE_KEYS = {"name": str, "description": str, "matrix": dict, "freeze_overrides": dict, "executor": dict}
+PROFILE_ENGINE_KEYS = {
+    "name": str,
+    "description": str,
+    "matrix": dict,
+    "freeze_overrides": dict,
+    "executor": dict,
+    # why every cell of this profile may lie outside freeze.yaml: the profile always runs as
+    # `--exploratory` (its cells and all that derives from them labelled so)
+    "exploratory": str,
+}
 FREEZE_FIELDS = {
     "study": dict,  # the study's own vocabulary: passed to the stages, not read by the engine
     "axes": dict,  # axis -> pre-registered values, in cell-id order

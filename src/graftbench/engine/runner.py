@@ -137,7 +137,8 @@ class Workspace:
         # profile keys overridden on the command line against a frozen constant: what reads them is exploratory
         self.exploratory_keys = [d["profile_key"] for d in self.deviations if d.get("exploratory")]
         self.freeze_digest = sha256_json(self.freeze.data)
-        self.exploratory = exploratory
+        # a profile that declares `exploratory: <reason>` is outside the freeze list by design
+        self.exploratory = exploratory or bool(self.profile.data.get("exploratory"))
         env_store = os.environ.get("GRAFTBENCH_STORE")
         try:
             self.store = Store(store_root or (Path(env_store) if env_store else self.root / ".graftbench" / "store"))

@@ -23,6 +23,11 @@ not.
 
 Adding an encoder: add an `EncoderSpec` to `ENCODERS` (and to freeze.yaml's `axes.encoder` if it is
 part of the pre-registered study); nothing else changes.
+
+The calibration ladder (`calib_*`, docs/calibration.md) is one architecture behind four fixed
+image views (`VIEWS`), so that the order of their scores is known by construction. Those entries
+carry `exploratory`: they are outside freeze.yaml's pool, and every cell that uses them is run
+and labelled exploratory.
 """
 
 from __future__ import annotations
@@ -50,6 +55,10 @@ class EncoderSpec:
     # how the report names and draws it
     display: str = ""
     colour: str | None = None
+    # what the encoder sees of its input (VIEWS): the calibration ladder's knob; "full" otherwise
+    view: str = "full"
+    view_params: dict = dataclasses.field(default_factory=dict)
+    exploratory: str = ""  # why the entry is outside the pre-registered pool ("" : a study candidate)
 
 
 def _vit_attention(name: str, module: nn.Module) -> bool:
@@ -61,6 +70,52 @@ def _pointwise(name: str, module: nn.Module) -> bool:
     if isinstance(module, nn.Conv2d):
         return module.kernel_size == (1, 1) and module.groups == 1
     return isinstance(module, nn.Linear) and name.endswith(("qkv", "proj"))
+
+
+def _lowpass(x: torch.Tensor, grid: int) -> torch.Tensor:
+    """Block means on a grid x grid partition, spread back bilinearly: where things are survives
+    only coarsely (which block, and for an object across a block edge, the share in each)."""
+    coarse = nn.functional.adaptive_avg_pool2d(x, grid)
+    return nn.functional.interpolate(coarse, size=x.shape[-2:], mode="bilinear", align_corners=False)
+
+
+def _colour(x: torch.Tensor) -> torch.Tensor:
+    """Every pixel replaced by the image's saturation-weighted mean colour: the colours present,
+    with no layout. Weighting by saturation (max - min over RGB) keeps a coloured object's tint
+    from being drowned by a large grey background, which a plain mean would do."""
+    sat = x.amax(1, keepdim=True) - x.amin(1, keepdim=True)
+    weights = sat / sat.sum((2, 3), keepdim=True).clamp_min(1e-6)
+    mean = (x * weights).sum((2, 3), keepdim=True)
+    return mean.expand_as(x)
+
+
+# view name -> fn(normalised pixels (B, 3, H, W), **view_params) -> what the encoder sees
+VIEWS: dict[str, Callable[..., torch.Tensor]] = {
+    "full": lambda x: x,
+    "lowpass": _lowpass,
+    "colour": _colour,
+    "blind": torch.zeros_like,  # a constant image: the normalisation's mean colour everywhere
+}
+
+# The calibration ladder's architecture (random weights): of the four candidates with random
+# weights on the smoke matrix, DINOv2-S's cells gained most from the image on both suites
+# (RepViT-M1's lost most of the object suite's colour; docs/calibration.md)
+CALIBRATION_TIMM_ID = "vit_small_patch14_dinov2"
+CALIBRATION = "calibration ladder (docs/calibration.md): a planted order, not a candidate of the study"
+
+
+def _calibration(view: str, display: str, colour: str, **params) -> EncoderSpec:
+    return EncoderSpec(
+        f"calib_{view}",
+        CALIBRATION_TIMM_ID,
+        "tokens",
+        {"dynamic_img_size": True},
+        display=display,
+        colour=colour,
+        view=view,
+        view_params=params,
+        exploratory=CALIBRATION,
+    )
 
 
 ENCODERS: dict[str, EncoderSpec] = {
@@ -114,6 +169,10 @@ ENCODERS: dict[str, EncoderSpec] = {
             display="RepViT-M1",
             colour="#d62728",
         ),
+        _calibration("full", "calib: full image", "#08306b"),
+        _calibration("lowpass", "calib: low-passed", "#2171b5", grid=2),
+        _calibration("colour", "calib: colour only", "#6baed6"),
+        _calibration("blind", "calib: blind", "#c6dbef"),
     ]
 }
 
@@ -159,6 +218,8 @@ class Encoder(nn.Module):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         m = self.model
+        if self.spec.view != "full":
+            x = VIEWS[self.spec.view](x, **self.spec.view_params)
         if self.spec.tap == "tokens":
             tokens = m.forward_features(x)[:, m.num_prefix_tokens :]
             b, n, c = tokens.shape

@@ -315,3 +315,99 @@ def verification_table(claims: dict, comparison: dict | None, results: dict) -> 
         "Verification: the released numbers recomputed from their inputs, and the stamps of the results " "used here.",
         "tab:gen_verification",
     )
+
+
+def calibration_section(cal: dict) -> str:
+    """The calibration check (stats.calibration): per backbone and suite, recovered or not with the
+    order statistics, then every planted pair with its evidence, then top-1 transfer per suite."""
+    names = {e: _enc(e) for cell in cal["planted"].values() for tier in cell for e in tier}
+
+    def planted(tiers):
+        return " $<$ ".join(" $\\approx$ ".join(names[e] for e in tier) for tier in tiers)
+
+    rows = []
+    for key, c in cal["cells"].items():
+        backbone, suite = _cell(key)
+        if not c.get("pairs"):
+            rows.append([backbone, suite, "--", "--", "--", r"\textbf{not recovered}"])
+            continue
+        rows.append(
+            [
+                backbone,
+                suite,
+                " $<$ ".join(names[e] for e in c["recovered_order"]),
+                f"{c['spearman']['value']:+.2f} ({c['spearman']['p_one_sided']:.3f})",
+                f"{c['kendall']['value']:+.2f} ({c['kendall']['p_one_sided']:.3f})",
+                "recovered" if c["recovered"] else r"\textbf{not recovered}",
+            ]
+        )
+    order = tabular(
+        "llp{5.2cm}rrl",
+        ["Backbone", "Suite", "Recovered order (seed means)", r"$\rho$ ($p$)", r"$\tau$ ($p$)", "Verdict"],
+        rows,
+        "Calibration: the seed-mean val\\_mse order against the planted one; Spearman and Kendall with "
+        "the exact one-sided permutation $p$ over all orderings (an order that agrees with every planted tier "
+        "reaches "
+        + ", ".join(sorted({f"$p = {c['p_floor']:.3f}$" for c in cal["cells"].values() if "p_floor" in c}))
+        + ": tied members of a tier leave several such orders). Planted: "
+        + "; ".join(f"{s}: {planted(t)}" for s, t in cal["planted"].items())
+        + ".",
+        "tab:gen_calibration",
+    )
+    pair_rows = []
+    for key, c in cal["cells"].items():
+        backbone, suite = _cell(key)
+        for p in c.get("pairs", []):
+            rel = "$\\approx$" if p["kind"] == "close" else "$<$"
+            interval = p.get("interval")
+            pair_rows.append(
+                [
+                    backbone,
+                    suite,
+                    f"{names[p['a']]} {rel} {names[p['b']]}",
+                    fmt(p["gap"], signed=True),
+                    f"{p['a_lower_seeds']}/{p['seeds']}" if p["kind"] == "apart" else "--",
+                    f"[{interval[0]:+.4f}, {interval[1]:+.4f}]" if interval else "--",
+                    str(p.get("seeds_needed") or "--") if p["kind"] == "apart" else "--",
+                    "holds" if p["holds"] else r"\textbf{fails}",
+                ]
+            )
+    evidence = tabular(
+        "lllrrrrl",
+        ["Backbone", "Suite", "Planted pair", "gap", "seeds", "95\\% CI of $a-b$", "seeds needed", ""],
+        pair_rows,
+        "Calibration pairs: gap is the seed-mean val\\_mse of the right minus the left encoder. An apart pair "
+        "($<$) holds when the left one is lower on every seed and the paired-bootstrap interval of the "
+        "difference (validation episodes resampled) lies below zero; seeds needed per encoder for the gap to "
+        f"clear two standard errors. A close pair ($\\approx$) holds within {cal['close_fraction']:g} of the "
+        "cell's span of seed means.",
+        "tab:gen_calibration_pairs",
+    )
+    transfer_rows = [
+        [
+            suite,
+            ", ".join(f"{BACKBONE_NAMES.get(b, b)}: {names[e]}" for b, e in sorted(t["top1"].items())),
+            "yes" if t["transfers"] else "no",
+            fmt(t["rank_correlation"]["rho"], 2, signed=True) if t.get("rank_correlation") else "--",
+            fmt(t["planted_rho"], 2, signed=True) if t.get("planted_rho") is not None else "tied tier",
+        ]
+        for suite, t in cal["transfer"].items()
+    ]
+    transfer = tabular(
+        "llllr",
+        ["Suite", "Top-1", "Transfers", r"cross-backbone $\rho$", r"planted $\rho$"],
+        transfer_rows,
+        "Calibration: the top-1 encoder per backbone, whether it is the same on both, and the Spearman "
+        "correlation of the two backbones' seed means.",
+        "tab:gen_calibration_transfer",
+    )
+    why = [
+        f"{_cell(k)[0]} / {_cell(k)[1]}: "
+        + _esc("; ".join(c["why"])).replace("<", "$<$").replace(">", "$>$").replace("|", "$|$")
+        for k, c in cal["cells"].items()
+        if c["why"]
+    ]
+    verdict = f"The planted order is recovered on {cal['recovered']} of {cal['checked']} backbone--suite cells." + (
+        "" if not why else " Where it is not, and why: " + " ".join(f"{w}." for w in why)
+    )
+    return order + evidence + transfer + "\n" + verdict + "\n"

@@ -46,11 +46,17 @@ def kendall(a: list[float], b: list[float]) -> float:
 def permutation_p(x: list[float], y: list[float]) -> dict:
     """Exact permutation p-values of Spearman's rho over all len(y)! orderings of y: one-sided
     (the share with rho >= observed) and two-sided (|rho| >= |observed|)."""
-    observed = spearman(x, y)
-    rhos = [spearman(x, list(p)) for p in itertools.permutations(y)]
+    test = exact_test(x, y, spearman)
+    return {"rho": test.pop("statistic"), **test}
+
+
+def exact_test(x: list[float], y: list[float], statistic) -> dict:
+    """`statistic(x, y)` and its exact permutation p-values over all len(y)! orderings of y."""
+    observed = statistic(x, y)
+    values = [statistic(x, list(p)) for p in itertools.permutations(y)]
     return {
-        "rho": observed,
-        "orderings": len(rhos),
-        "p_one_sided_greater": sum(r >= observed - EPS for r in rhos) / len(rhos),
-        "p_two_sided": sum(abs(r) >= abs(observed) - EPS for r in rhos) / len(rhos),
+        "statistic": observed,
+        "orderings": len(values),
+        "p_one_sided_greater": sum(v >= observed - EPS for v in values) / len(values),
+        "p_two_sided": sum(abs(v) >= abs(observed) - EPS for v in values) / len(values),
     }

@@ -145,7 +145,9 @@ def confounds(summary: dict, meta: dict[str, dict]) -> dict:
             **{
                 f: spearman([meta[e][f] for e in enc], [ranks[e] for e in enc])
                 for f in ("params_m", "imagenet_top1", "latency_ms")
-                if all(meta[e].get(f) is not None for e in enc)
+                # a property unknown for one encoder, or the same for all (one architecture behind
+                # several views: the calibration ladder), has no rank correlation
+                if all(meta[e].get(f) is not None for e in enc) and len({meta[e][f] for e in enc}) > 1
             },
         }
     return out
@@ -209,9 +211,8 @@ def seed_sufficiency(summary: dict, z: float = 2.0) -> dict:
                 "why": "one seed only: no cross-seed noise estimate",
             }
             continue
-        pooled = math.sqrt((ca["std"] ** 2 + cb["std"] ** 2) / 2)
         gap = means[second] - means[first]
-        needed = math.ceil(2 * (z * pooled / gap) ** 2) if gap > 0 else None
+        pooled, needed = seeds_for_gap(gap, ca["std"], cb["std"], z)
         out[f"{backbone}/{suite}"] = {
             "top1": first,
             "runner_up": second,
@@ -219,6 +220,15 @@ def seed_sufficiency(summary: dict, z: float = 2.0) -> dict:
             "pooled_std": pooled,
             "seeds_now": min(ca["n"], cb["n"]),
             "z": z,
-            "seeds_needed": max(2, needed) if needed else None,
+            "seeds_needed": needed,
         }
     return out
+
+
+def seeds_for_gap(gap: float, std_a: float, std_b: float, z: float = 2.0) -> tuple[float, int | None]:
+    """(pooled cross-seed std, seeds per encoder for a gap of `gap` to clear z standard errors;
+    None for a gap <= 0). See seed_sufficiency."""
+    pooled = math.sqrt((std_a**2 + std_b**2) / 2)
+    if gap <= 0:
+        return pooled, None
+    return pooled, max(2, math.ceil(2 * (z * pooled / gap) ** 2))

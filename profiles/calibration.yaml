@@ -1,0 +1,112 @@
+# The calibration ladder (docs/calibration.md): the smoke profile's suites and tiny bases, and one
+# random-weight timm architecture behind four image views whose order is known by construction
+# (graftbench.graft.encoders: calib_full / calib_lowpass / calib_colour / calib_blind). The stats
+# stage checks the recovered order against the planted one (stats.calibration), and
+# `graftbench verify --profile calibration` fails where it is not recovered. It tests the ranking
+# machinery, not any encoder: random weights, synthetic suites.
+name: calibration
+description: planted encoder order (one random-weight architecture behind four image views) on the smoke suites and bases
+exploratory: the calib_* encoders are a calibration ladder outside freeze.yaml's encoder pool
+
+data:
+  source: null
+  features:
+    cameras: [observation.images.image, observation.images.wrist_image]
+    state_dim: 8
+    action_dim: 7
+    fps: 10
+  suites:
+    spatial:
+      kind: synthetic
+      generator: synthetic_spatial
+      episodes: 64
+      length: [52, 58]
+      image_size: 128
+      seed: 0
+      manifest: data_hashes/synthetic_spatial.json
+    object:
+      kind: synthetic
+      generator: synthetic_object
+      episodes: 64
+      length: [52, 58]
+      image_size: 128
+      seed: 1
+      manifest: data_hashes/synthetic_object.json
+
+split:
+  val_fraction: 0.2
+  seed: 0
+  chunk: 50
+  window_rule: full_chunk
+
+frames:
+  size: 224
+
+train:
+  steps: 100
+  optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
+  lora_rank: 8
+  checkpoint_every: 10
+  precision: {cuda: bf16, cpu: fp32}
+  normalisation: unified   # or: official (each encoder's own mean/std)
+  encoder_input: 112       # deviation (below): candidate encoders see 112x112
+  threads: 1
+
+backbones:
+  # pretrain: the tiny random-weight variants are first trained natively on each suite (the stage
+  # `backbone`), as the released policies were trained before the study froze them
+  smolvla:
+    variant: tiny
+    batch: {micro: 8, accumulation: 1}
+    pool_grid: 8
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
+  pi05:
+    variant: tiny
+    batch: {micro: 2, accumulation: 4}
+    pool_grid: 8             # deviation (below): 2 x 64 image tokens, as the tiny tower makes natively
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
+
+encoders:
+  calib_full: {pretrained: false}
+  calib_lowpass: {pretrained: false}
+  calib_colour: {pretrained: false}
+  calib_blind: {pretrained: false}
+
+features:
+  batch_size: 16
+  threads: 1
+
+evaluate:
+  sampling_seed: 1234
+  control_seed: 0
+  batch_size: 8
+
+latency: {size: 224, iterations: 20, warmup: 2, threads: 1}   # a CPU median of random-weight encoders: 20 suffice here
+
+stats:
+  bootstrap: {resamples: 1000, seed: 0}
+  calibration:
+    # the planted order per suite, best tier first; encoders in one tier are expected close together
+    # (within close_fraction of the suite's span of seed means), adjacent tiers clearly apart
+    planted:
+      spatial: [[calib_full], [calib_lowpass], [calib_colour, calib_blind]]   # where the red block is
+      object: [[calib_full, calib_lowpass, calib_colour], [calib_blind]]      # which colour the block is
+    close_fraction: 0.25
+
+matrix:
+  bases:
+    - {backbone: [smolvla, pi05], suite: [spatial, object]}
+  features:
+    - {encoder: [calib_full, calib_lowpass, calib_colour, calib_blind], suite: [spatial, object]}
+  runs:
+    - {protocol: P1, encoder: [calib_full, calib_lowpass, calib_colour, calib_blind], seed: [42, 43, 44]}
+
+executor:
+  # two cells side by side, one thread each: on 2 cores about twice the throughput of one worker
+  local: {workers: 2}
+
+freeze_overrides:
+  steps: CPU smoke run; the frozen 2,000 steps take ~9 GPU-minutes per SmolVLA run
+  optimizer: CPU smoke run; with 100 steps instead of 2,000, a 10x learning rate (1e-3) lets the projector learn (see README, smoke signal)
+  pool_grid.pi05: CPU smoke run; pi0.5's eager joint attention over 2 x 256 image tokens made a tiny-pi0.5 step 1.0 s on one core, 2 x 64 tokens (8x8, the tiny tower's own count at patch 28) 0.18 s
+  encoder_input: CPU smoke run; 112 px is 4x cheaper per encoder pass (SigLIP-B 1.0 s vs 4.4 s per 16 images, one thread) and the synthetic scenes are 128 px
