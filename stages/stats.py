@@ -238,9 +238,7 @@ def run(ctx: StageContext) -> None:
     )
     planted = ctx.p("stats", dict).get("calibration")
     if planted:  # the calibration profile: is the order planted by construction recovered?
-        stats["calibration"] = calibration.check(
-            rows, planted["planted"], planted.get("close_fraction", 0.25), ctx.p("stats.bootstrap", dict)
-        )
+        stats["calibration"] = calibration.check(rows, planted, ctx.p("stats.bootstrap", dict))
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root, lock.load(ctx.root, ctx.profile))
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])

@@ -313,9 +313,7 @@ def _calibration_rows(ws, rows: list[dict]) -> list[dict]:
         return []
     from .stats import calibration
 
-    cal = calibration.check(
-        rows, planted["planted"], planted.get("close_fraction", 0.25), ws.profile.get("stats.bootstrap")
-    )
+    cal = calibration.check(rows, planted, ws.profile.get("stats.bootstrap"))
     where = f"results/{ws.profile.name}/runs.jsonl"
     return [
         {

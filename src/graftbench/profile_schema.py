@@ -173,9 +173,8 @@ class Calibration:
     """A planted encoder order (graftbench.stats.calibration): per suite, tiers best first."""
 
     planted: dict[str, list[list[str]]]  # suite -> tiers of encoders; a tier's members are close together
-    close_fraction: float = field(
-        default=0.25, metadata={"gt": 0, "lt": 1}
-    )  # "close": within this share of the suite's span
+    # a tier's members count as close within this share of the cell's span of seed means
+    close_fraction: float = field(default=0.25, metadata={"gt": 0, "lt": 1})
 
 
 @dataclass

@@ -11,6 +11,7 @@ PLANTED = {
     "spatial": [["calib_full"], ["calib_lowpass"], ["calib_colour", "calib_blind"]],
     "object": [["calib_full", "calib_lowpass", "calib_colour"], ["calib_blind"]],
 }
+CONFIG = {"planted": PLANTED, "close_fraction": 0.25}
 BOOT = {"resamples": 400, "seed": 0}
 
 
@@ -68,7 +69,7 @@ def test_planted_pairs_and_ranks():
 
 
 def test_a_planted_order_is_recovered_everywhere():
-    cal = calibration.check(_rows(LEVELS), PLANTED, 0.25, BOOT)
+    cal = calibration.check(_rows(LEVELS), CONFIG, BOOT)
     assert (cal["checked"], cal["recovered"]) == (4, 4)
     spatial = cal["cells"]["smolvla/spatial"]
     assert spatial["recovered_order"][:2] == ["calib_full", "calib_lowpass"]
@@ -88,7 +89,7 @@ def test_an_unseparated_pair_is_named_with_why():
     levels[("spatial", "calib_lowpass")] = 0.1005  # within noise of full
     # seed 43 of pi0.5 reverses the pair
     jitter = {("pi05", "spatial", "calib_full", 43): 0.01}
-    cal = calibration.check(_rows(levels, jitter=jitter), PLANTED, 0.25, BOOT)
+    cal = calibration.check(_rows(levels, jitter=jitter), CONFIG, BOOT)
     cell = cal["cells"]["pi05/spatial"]
     assert not cell["recovered"]
     pair = next(p for p in cell["pairs"] if (p["a"], p["b"]) == ("calib_full", "calib_lowpass"))
@@ -102,7 +103,7 @@ def test_an_unseparated_pair_is_named_with_why():
 def test_a_tier_that_is_not_close_fails():
     levels = dict(LEVELS)
     levels[("object", "calib_colour")] = 0.07  # colour alone falls far behind full and lowpass
-    cal = calibration.check(_rows(levels), PLANTED, 0.25, BOOT)
+    cal = calibration.check(_rows(levels), CONFIG, BOOT)
     cell = cal["cells"]["smolvla/object"]
     assert not cell["recovered"]
     assert any("not close" in w for w in cell["why"])
@@ -110,6 +111,6 @@ def test_a_tier_that_is_not_close_fails():
 
 def test_a_missing_encoder_is_not_recovered():
     rows = [r for r in _rows(LEVELS) if r["encoder"] != "calib_blind"]
-    cal = calibration.check(rows, PLANTED, 0.25, BOOT)
+    cal = calibration.check(rows, CONFIG, BOOT)
     assert not cal["cells"]["smolvla/spatial"]["recovered"]
     assert "not run: calib_blind" in cal["cells"]["smolvla/spatial"]["why"][0]

@@ -45,8 +45,14 @@ def planted_ranks(tiers: list[list[str]]) -> dict[str, float]:
     return ranks
 
 
-def check(rows: list[dict], planted: dict[str, list[list[str]]], close_fraction: float, boot_cfg: dict) -> dict:
-    """{"cells": {"backbone/suite": ...}, "transfer": {suite: ...}, "recovered": n, "checked": n}."""
+CLOSE_FRACTION = 0.25  # profile_schema.Calibration's default
+
+
+def check(rows: list[dict], config: dict, boot_cfg: dict) -> dict:
+    """`config`: the profile's `stats.calibration` ({planted, close_fraction}); `boot_cfg`: its
+    `stats.bootstrap`. -> {"cells": {"backbone/suite": ...}, "transfer": {suite: ...},
+    "recovered": n, "checked": n}."""
+    planted, close_fraction = config["planted"], config.get("close_fraction", CLOSE_FRACTION)
     rows = [r for r in rows if r["protocol"] == "P1"]
     summary = tables.cell_summary(rows)
     every_pair = sorted({(a, b) for tiers in planted.values() for a, b, _ in pairs(tiers)})

@@ -229,6 +229,5 @@ def seeds_for_gap(gap: float, std_a: float, std_b: float, z: float = 2.0) -> tup
     """(pooled cross-seed std, seeds per encoder for a gap of `gap` to clear z standard errors;
     None for a gap <= 0). See seed_sufficiency."""
     pooled = math.sqrt((std_a**2 + std_b**2) / 2)
-    if gap <= 0:
-        return pooled, None
-    return pooled, max(2, math.ceil(2 * (z * pooled / gap) ** 2))
+    needed = math.ceil(2 * (z * pooled / gap) ** 2) if gap > 0 else None
+    return pooled, max(2, needed) if needed else None
