@@ -50,6 +50,7 @@ additions:
 
 protocol_constants:
   steps: 2000
+  steps_by_protocol: {}    # protocol -> its own step budget; none: every cell trains `steps`
   optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
   effective_batch: 8
   batch:
@@ -67,6 +68,7 @@ protocol_constants:
 # under `freeze_overrides` with a reason; deviations are stamped into every artifact.
 bindings:
   steps: train.steps
+  steps_by_protocol: train.steps_by_protocol
   optimizer: train.optimizer
   batch.smolvla: backbones.smolvla.batch
   batch.pi05: backbones.pi05.batch

@@ -34,6 +34,7 @@ frames:
 
 train:
   steps: 2000
+  steps_by_protocol: {}
   optimizer: {name: adamw, lr: 1.0e-4, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
   lora_rank: 8
   checkpoint_every: 500

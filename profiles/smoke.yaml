@@ -42,6 +42,7 @@ frames:
 
 train:
   steps: 100
+  steps_by_protocol: {P2: 25}   # deviation (below): the LoRA-in-encoder cells train 25 steps
   optimizer: {name: adamw, lr: 1.0e-3, weight_decay: 1.0e-4, betas: [0.9, 0.999], schedule: none}
   lora_rank: 8
   checkpoint_every: 10
@@ -103,6 +104,7 @@ executor:
 
 freeze_overrides:
   steps: CPU smoke run; the frozen 2,000 steps take ~9 GPU-minutes per SmolVLA run
+  steps_by_protocol: CPU smoke run; a P2 step back-propagates through the encoder (SigLIP-B, 16 images at 112 px, 4.5-5.5 s on one core), so 100 P2 steps were 550 s of one cell and the smoke DAG's longest chain; the P2 table compares 25 LoRA steps with 100 frozen-encoder steps, and says so
   optimizer: CPU smoke run; with 100 steps instead of 2,000, a 10x learning rate (1e-3) lets the projector learn (see README, smoke signal)
   pool_grid.pi05: CPU smoke run; pi0.5's eager joint attention over 2 x 256 image tokens made a tiny-pi0.5 step 1.0 s on one core, 2 x 64 tokens (8x8, the tiny tower's own count at patch 28) 0.18 s
   encoder_input: CPU smoke run; 112 px is 4x cheaper per encoder pass (SigLIP-B 1.0 s vs 4.4 s per 16 images, one thread) and the synthetic scenes are 128 px

@@ -17,7 +17,7 @@ from graftbench.engine.errors import ConfigError
 from graftbench.graft.protocols import protocol
 from graftbench.recipe import grid_cache, precision
 from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data
-from graftbench.recipe.train import Recipe, fit_node, save_result
+from graftbench.recipe.train import Recipe, cell_steps, fit_node, save_result
 
 
 def cell_setup(ctx: StageContext):
@@ -61,8 +61,8 @@ def estimate_s(cell: dict, params: dict) -> float:
     """Expected seconds of one cell (pipeline.yaml `estimate`): longest cells start first."""
     train = params.get("train", {})
     batch = params.get(f"backbones.{cell.get('backbone')}", {}).get("batch", {})
-    samples = train.get("steps", 100) * batch.get("micro", 8) * batch.get("accumulation", 1)
     name = cell.get("protocol", "P1")
+    samples = cell_steps({"steps": 100, **train}, name) * batch.get("micro", 8) * batch.get("accumulation", 1)
     per = "lora" if protocol(name).lora else "cached" if grid_cache.cacheable(name)[0] else "online"
     return 2.0 + samples * SAMPLE_S[per]
 
@@ -72,7 +72,11 @@ def run(ctx: StageContext) -> None:
     trainable = sum(p.numel() for p in built.policy.parameters() if p.requires_grad)
     ctx.log(f"{trainable:,} trainable parameters; {how}; {prec} on {dev}")
     recipe = Recipe.for_cell(
-        ctx.p("train", dict), ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict), int(ctx.cell["seed"]), prec
+        ctx.p("train", dict),
+        ctx.p(f"backbones.{ctx.cell['backbone']}.batch", dict),
+        int(ctx.cell["seed"]),
+        prec,
+        ctx.cell["protocol"],
     )
     fitted = fit_node(ctx, built, data, recipe, dev, vision=built.vision, grids=grids)
     save_result(

@@ -73,9 +73,9 @@ SMOKE_CELLS = {  # cheap cells (RepViT features cost seconds): one per backbone
 @pytest.fixture(scope="session")
 def evaluated(smoke):
     """The smoke workspace with one evaluated cell per backbone."""
-    for cell in SMOKE_CELLS.values():
-        report = smoke.run(["evaluate"], only=cell)
-        assert not report.failed, report.failed
+    # one run for both cells, so the profile's two workers train their two tiny bases side by side
+    report = smoke.run(["evaluate"], only=";".join(SMOKE_CELLS.values()))
+    assert not report.failed, report.failed
     return smoke
 
 

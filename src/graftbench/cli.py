@@ -526,7 +526,10 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", parents=[common], help="run what is stale, up to and including STAGE(s)")
     r.add_argument("stages", nargs="*", metavar="STAGE")
     r.add_argument("--force", action="store_true", help="re-run the named stages (all, if none named) even if fresh")
-    r.add_argument("--only", help="only matrix cells matching key=val[,key=val]; 'a|b' for alternatives")
+    r.add_argument(
+        "--only",
+        help="only matrix cells matching key=val[,key=val]; 'a|b' for alternative values, ';' between selectors",
+    )
     r.add_argument("--dry-run", action="store_true", help="print what would run, run nothing")
     r.add_argument("--executor", choices=["local", "slurm"], default="local")
     r.add_argument(
@@ -587,7 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
         "export", parents=[common], help="write a release bundle of the trained heads (hub model-repo layout)"
     )
     e.add_argument("out", help="a new folder")
-    e.add_argument("--only", help="only the release nodes of matching cells (key=val[,key=val]; 'a|b')")
+    e.add_argument("--only", help="only the release nodes of matching cells (key=val[,key=val]; 'a|b'; ';')")
     e.set_defaults(func=cmd_export)
 
     lk = sub.add_parser(

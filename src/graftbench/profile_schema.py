@@ -82,6 +82,17 @@ class Optimizer:
 
 
 PrecisionName = Literal["fp32", "bf16", "fp16"]  # graftbench.recipe.precision.PRECISIONS
+ProtocolName = Literal[  # graftbench.graft.protocols.PROTOCOLS (tests/graft/test_protocols.py checks)
+    "native",
+    "native_through_interface",
+    "P1",
+    "avgpool_ablation",
+    "P2",
+    "zero_image",
+    "shuffled_image",
+    "attnpool",
+    "perceiver",
+]
 
 
 @dataclass
@@ -95,6 +106,7 @@ class Precision:
 @dataclass
 class Train:
     steps: int = field(metadata=POSITIVE)
+    steps_by_protocol: dict[ProtocolName, int]  # protocol -> the step budget of its cells, where not `steps`
     optimizer: Optimizer
     lora_rank: int = field(metadata=POSITIVE)
     checkpoint_every: int = field(metadata=POSITIVE)

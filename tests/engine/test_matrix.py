@@ -9,7 +9,7 @@ import yaml
 
 from graftbench.engine.config import load_freeze
 from graftbench.engine.errors import FreezeViolation
-from graftbench.engine.matrix import expand
+from graftbench.engine.matrix import expand, matches, parse_only
 
 
 def test_only_runs_just_the_matching_cells(toy):
@@ -18,6 +18,23 @@ def test_only_runs_just_the_matching_cells(toy):
     assert toy.executions() == ["gen", "square[x=2]"]
     report = toy.ws().run(["square"], only="x=1|3")
     assert sorted(report.ran) == ["square[x=1]", "square[x=3]"]
+
+
+def test_only_selectors_separated_by_semicolons_pick_whole_cells():
+    only = parse_only("backbone=smolvla,suite=spatial;backbone=pi05,suite=object")
+    picked = [
+        (b, s)
+        for b in ("smolvla", "pi05")
+        for s in ("spatial", "object")
+        if matches({"backbone": b, "suite": s, "seed": 42}, only)
+    ]
+    assert picked == [("smolvla", "spatial"), ("pi05", "object")]  # not the 4 of backbone=a|b,suite=c|d
+    assert matches({"suite": "object"}, only)  # a cell without the backbone axis serves both
+
+
+def test_only_checks_every_selector(toy):
+    proc = toy.cli("run", "square", "--only", "x=1;x=9")
+    assert proc.returncode == 2 and "--only: x=9: no matrix cell has this value" in proc.stderr
 
 
 def test_only_with_an_unknown_axis_is_an_error(toy):

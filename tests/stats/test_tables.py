@@ -181,14 +181,31 @@ def test_native_anchor_and_protocol_pairs():
     rows = FOUR + [
         _row("smolvla", "object", "native", 42, 0.05, "native"),
         _row("smolvla", "object", "native", 43, 0.07, "native"),
-        {**_row("smolvla", "object", "siglip_base", 42, 0.05, "P2"), "trainable_params": 10},
+        {**_row("smolvla", "object", "siglip_base", 42, 0.05, "P2"), "trainable_params": 10, "steps": 25},
     ]
     summary = tables.cell_summary(rows)
     a = tables.native_anchor(summary)["smolvla/object"]
     assert a["native_mean"] == pytest.approx(0.06) and a["best_encoder"] == "siglip_base"
     assert a["grafted_minus_native"] == pytest.approx(0.0605 - 0.06)
     p = tables.protocol_pairs(rows, "P2", "P1", seed=42)
-    assert p == {"smolvla/object/siglip_base": {"P2": 0.05, "P1": 0.06, "P2_trainable": 10, "P1_trainable": None}}
+    assert p == {
+        "smolvla/object/siglip_base": {
+            "P2": 0.05,
+            "P1": 0.06,
+            "P2_trainable": 10,
+            "P1_trainable": None,
+            "P2_steps": 25,
+            "P1_steps": None,
+        }
+    }
+
+
+def test_a_pairs_table_says_when_the_two_protocols_trained_different_step_budgets():
+    pair = {"P2": 0.05, "P1": 0.06, "P2_trainable": 10, "P1_trainable": 5}
+    equal = latex.pairs_table({"a/b/c": {**pair, "P2_steps": 100, "P1_steps": 100}}, "P2", "P1", "Cap.", "t")
+    unequal = latex.pairs_table({"a/b/c": {**pair, "P2_steps": 25, "P1_steps": 100}}, "P2", "P1", "Cap.", "t")
+    assert "like for like" not in equal
+    assert "Not like for like: 25 P2 steps against 100 P1 steps" in unequal
 
 
 def test_one_permutation_test_serves_tables_and_released_claims():

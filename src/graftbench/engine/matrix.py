@@ -22,22 +22,26 @@ def cell_id(cell: dict, axes: list[str]) -> str:
     return ",".join(f"{k}={cell[k]}" for k in keys)
 
 
-def parse_only(spec: str | None) -> dict[str, set[str]]:
-    """``--only a=x,b=1|2`` -> {"a": {"x"}, "b": {"1", "2"}} (| for alternatives)."""
+def parse_only(spec: str | None) -> list[dict[str, set[str]]]:
+    """``--only a=x,b=1|2`` -> [{"a": {"x"}, "b": {"1", "2"}}] (| for alternative values);
+    ``;`` separates whole selectors, any of which may match (``a=x,b=1;a=y,b=2``: two cells)."""
     if not spec:
-        return {}
-    out: dict[str, set[str]] = {}
-    for part in spec.split(","):
-        if "=" not in part:
-            raise ConfigError("--only", part, "expected axis=value", "e.g. --only axis=value,other=a|b")
-        k, v = part.split("=", 1)
-        out.setdefault(k.strip(), set()).update(x.strip() for x in v.split("|"))
-    return out
+        return []
+    selectors = []
+    for selector in spec.split(";"):
+        out: dict[str, set[str]] = {}
+        for part in selector.split(","):
+            if "=" not in part:
+                raise ConfigError("--only", part, "expected axis=value", "e.g. --only axis=value,other=a|b")
+            k, v = part.split("=", 1)
+            out.setdefault(k.strip(), set()).update(x.strip() for x in v.split("|"))
+        selectors.append(out)
+    return selectors
 
 
-def check_only(only: dict[str, set[str]], cells: list[dict]) -> None:
+def check_only(only: list[dict[str, set[str]]], cells: list[dict]) -> None:
     """Every axis and value of `--only` must name at least one cell: a typo would run nothing."""
-    for axis, values in only.items():
+    for axis, values in ((a, v) for selector in only for a, v in selector.items()):
         present = sorted({str(c[axis]) for c in cells if axis in c})
         if not present:
             axes = sorted({a for c in cells for a in c})
@@ -49,12 +53,13 @@ def check_only(only: dict[str, set[str]], cells: list[dict]) -> None:
             )
 
 
-def matches(cell: dict | None, only: dict[str, set[str]]) -> bool:
-    """A cell matches when it agrees on every selected axis it has: `--only backbone=pi05` keeps
-    the features[encoder,suite] cells (they serve every backbone) and drops smolvla's runs."""
+def matches(cell: dict | None, only: list[dict[str, set[str]]]) -> bool:
+    """A cell matches a selector when it agrees on every selected axis it has: `--only
+    backbone=pi05` keeps the features[encoder,suite] cells (they serve every backbone) and drops
+    smolvla's runs. With several selectors, matching any one is enough."""
     if not only or cell is None:
         return True
-    return all(str(cell[k]) in vals for k, vals in only.items() if k in cell)
+    return any(all(str(cell[k]) in vals for k, vals in selector.items() if k in cell) for selector in only)
 
 
 def expand(

@@ -58,6 +58,12 @@ def peak_memory_mb(device: str) -> dict:
     return out
 
 
+def cell_steps(train_cfg: dict, protocol: str) -> int:
+    """The step budget of a `protocol` cell: `train.steps`, unless `train.steps_by_protocol` gives it
+    its own (a declared deviation of the smoke profile: its P2 cells)."""
+    return (train_cfg.get("steps_by_protocol") or {}).get(protocol, train_cfg["steps"])
+
+
 @dataclasses.dataclass(frozen=True)
 class Recipe:
     steps: int
@@ -71,11 +77,11 @@ class Recipe:
     checkpoint_every: int | None = None  # None: no checkpoints
 
     @classmethod
-    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str) -> Recipe:
+    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str, protocol: str) -> Recipe:
         """A matrix cell: the profile's `train` block and its backbone's `batch`."""
         opt = train_cfg["optimizer"]
         return cls(
-            steps=train_cfg["steps"],
+            steps=cell_steps(train_cfg, protocol),
             lr=opt["lr"],
             weight_decay=opt["weight_decay"],
             betas=tuple(opt["betas"]),

@@ -224,6 +224,17 @@ def sanity_table(gaps: dict, encoder: str, seed: int) -> str:
 
 
 def pairs_table(pairs: dict, protocol: str, partner: str, caption: str, label: str) -> str:
+    """`protocol` cells next to their `partner` cells; the caption says so when the two trained for
+    different step budgets (`train.steps_by_protocol`), since the comparison is then not like for like."""
+    steps = {
+        (v.get(f"{protocol}_steps"), v.get(f"{partner}_steps"))
+        for v in pairs.values()
+        if v.get(f"{partner}_steps") is not None
+    }
+    unequal = sorted((a, b) for a, b in steps if a != b)
+    if unequal:
+        shown = "; ".join(f"{a:,} {_esc(protocol)} steps against {b:,} {_esc(partner)} steps" for a, b in unequal)
+        caption += f" Not like for like: {shown} (a declared deviation, train.steps\_by\_protocol)."
     rows = []
     for k, v in pairs.items():
         backbone, suite, encoder = k.split("/")

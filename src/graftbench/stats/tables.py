@@ -184,6 +184,8 @@ def protocol_pairs(rows: list[dict], protocol: str, partner: str, seed: int) -> 
             partner: other["val_mse"] if other else None,
             f"{protocol}_trainable": r.get("trainable_params"),
             f"{partner}_trainable": other.get("trainable_params") if other else None,
+            f"{protocol}_steps": r.get("steps"),
+            f"{partner}_steps": other.get("steps") if other else None,
         }
     return out
 
