@@ -143,9 +143,10 @@ def test_shipped_profiles_load(profile):
     from graftbench.engine.runner import Workspace
 
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
-    expected = {"smoke": ["steps", "optimizer", "pool_grid.pi05", "encoder_input"], "rehearsal": ["steps"]}.get(
-        profile, []
-    )
+    expected = {
+        "smoke": ["steps", "steps_by_protocol", "optimizer", "pool_grid.pi05", "encoder_input"],
+        "rehearsal": ["steps"],
+    }.get(profile, [])
     assert [d["constant"] for d in ws.deviations] == expected
 
 
@@ -159,7 +160,13 @@ def test_profiles_have_the_same_keys():
         out = set()
         for k, v in d.items():
             out.add(prefix + k)
-            if isinstance(v, dict) and k not in ("suites", "executor", "freeze_overrides", "pretrain"):
+            if isinstance(v, dict) and k not in (
+                "suites",
+                "executor",
+                "freeze_overrides",
+                "pretrain",
+                "steps_by_protocol",
+            ):
                 out |= keys(v, prefix + k + ".")
         return out
 

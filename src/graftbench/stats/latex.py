@@ -234,7 +234,7 @@ def pairs_table(pairs: dict, protocol: str, partner: str, caption: str, label: s
     unequal = sorted((a, b) for a, b in steps if a != b)
     if unequal:
         shown = "; ".join(f"{a:,} {_esc(protocol)} steps against {b:,} {_esc(partner)} steps" for a, b in unequal)
-        caption += f" Not like for like: {shown} (a declared deviation, train.steps\_by\_protocol)."
+        caption += f" Not like for like: {shown} (a declared deviation, {_esc('train.steps_by_protocol')})."
     rows = []
     for k, v in pairs.items():
         backbone, suite, encoder = k.split("/")
