@@ -38,12 +38,18 @@ def _run(ctx: StageContext) -> None:
     expected = ctx.p("data.features", dict)
     source = ctx.p("data.source")
     index, read_from = {}, {}
-    # synthetic suites are generated in child processes: all of them at once, then checked in order
+    # synthetic suites are generated in child processes, all at once, then checked in order; every
+    # suite's generation parameters are checked first, so a wrong one generates nothing
+    synthetic_suites = {
+        suite: (spec, f"data.suites.{suite}", ctx.root / spec["manifest"])
+        for suite, spec in suites.items()
+        if spec.get("kind") == "synthetic" and spec.get("manifest")
+    }
+    planned = {suite: _synthetic_params(ctx, *args) for suite, args in synthetic_suites.items()}
     with ThreadPoolExecutor(max_workers=max(1, len(suites))) as pool:
         generated = {
-            suite: pool.submit(_synthetic, ctx, suite, spec, f"data.suites.{suite}", ctx.root / spec["manifest"])
-            for suite, spec in suites.items()
-            if spec.get("kind") == "synthetic" and spec.get("manifest")
+            suite: pool.submit(_synthetic, ctx, suite, *planned[suite], synthetic_suites[suite][2])
+            for suite in synthetic_suites
         }
     for suite, spec in suites.items():
         field = f"data.suites.{suite}"
@@ -96,7 +102,8 @@ def _required(ctx, spec: dict, field: str, key: str):
     return spec[key]
 
 
-def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_path: Path):
+def _synthetic_params(ctx: StageContext, spec: dict, field: str, manifest_path: Path) -> tuple[str, dict]:
+    """(generator, parameters) of a synthetic suite, refused unless its manifest records them."""
     name = _required(ctx, spec, field, "generator")
     if name not in synthetic.GENERATORS:
         raise ConfigError(
@@ -114,6 +121,10 @@ def _synthetic(ctx: StageContext, suite: str, spec: dict, field: str, manifest_p
             f"generation parameters {params} differ from {manifest.get('params')} recorded in {manifest_path}",
             "restore them, or regenerate the manifest: graftbench hash-data DIR --out " + str(manifest_path),
         )
+    return name, params
+
+
+def _synthetic(ctx: StageContext, suite: str, name: str, params: dict, manifest_path: Path):
     truth = synthetic.generate_in_subprocess(
         name, ctx.out, params["episodes"], tuple(params["length"]), params["image_size"], params["seed"]
     )

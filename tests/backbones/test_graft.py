@@ -61,7 +61,9 @@ def backbone(request):
 def test_graft(backbone, protocol, encoder, tmp_path):
     name, native_shape = backbone
     torch.manual_seed(0)
-    built = build(name, "tiny", {"protocol": protocol, "encoder": encoder, "grid": GRID[name]}, FEATURES, NORM_STATS)
+    # candidate encoders see 112 px, as on the smoke profile (a quarter of the 224 px passes' cost)
+    graft = {"protocol": protocol, "encoder": encoder, "grid": GRID[name], "input_size": 112}
+    built = build(name, "tiny", graft, FEATURES, NORM_STATS)
     policy = built.policy
     batch = built.preprocessor(_batch())
 

@@ -36,14 +36,15 @@ def _first_frames(smoke, suite):
     return truth, cache
 
 
-def test_regeneration_reproduces_the_committed_manifest(tmp_path):
-    """A fresh generation in another folder and process is byte-identical to data_hashes/."""
+def test_regeneration_reproduces_the_committed_manifest(smoke):
+    """The session's fetch generated the suite afresh (a new store, a child process): its bytes are
+    data_hashes/' (checked again here, apart from fetch's own check)."""
     manifest = hashes.load_manifest(ROOT / "data_hashes" / "synthetic_spatial.json")
-    p = manifest["params"]
-    synthetic.generate_in_subprocess(
-        "synthetic_spatial", tmp_path, p["episodes"], tuple(p["length"]), p["image_size"], p["seed"]
+    generated = json.loads((out_dir(smoke, "fetch") / "datasets.json").read_text())["spatial"]
+    assert generated["params"] == manifest["params"]
+    hashes.verify_against(
+        out_dir(smoke, "fetch") / "synthetic_spatial", ROOT / "data_hashes" / "synthetic_spatial.json"
     )
-    hashes.verify_against(tmp_path / "synthetic_spatial", ROOT / "data_hashes" / "synthetic_spatial.json")
 
 
 def test_spatial_target_is_in_the_image_and_nowhere_else(smoke):

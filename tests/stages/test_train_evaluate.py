@@ -148,6 +148,7 @@ def test_uncacheable_protocols_say_why():
         assert not ok and why
 
 
+@pytest.mark.slow  # three runs of the cell in child processes, one of them killed: half a minute
 def test_killed_training_resumes_bitwise(evaluated, tmp_path):
     """SIGKILL mid-run, run again: the result equals an uninterrupted run's, bit for bit (CPU)."""
     from safetensors.torch import load_file
