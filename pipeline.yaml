@@ -69,6 +69,7 @@ stages:
     params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
     matrix: features
     files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
+    estimate: stages.estimates:features_s
     outputs: [features.json]
 
   backbone:
@@ -78,7 +79,7 @@ stages:
     params: ["backbones.{backbone}", data.features, frames.size, train.threads]
     matrix: bases
     files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
-    estimate: stages.backbone:estimate_s
+    estimate: stages.estimates:backbone_s
     outputs: [base.json]
 
   train:
@@ -88,7 +89,7 @@ stages:
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
-    estimate: stages.train:estimate_s
+    estimate: stages.estimates:train_s
     outputs: [trainable.safetensors, graft.json, train.json]
 
   evaluate:
@@ -98,6 +99,7 @@ stages:
     params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
     files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
+    estimate: stages.estimates:evaluate_s
     outputs: [run.json, run.mcap]
     collect: ["run.json:runs.jsonl"]
 

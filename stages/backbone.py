@@ -27,13 +27,6 @@ from graftbench.recipe.train import Recipe, fit_node
 PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 
 
-def estimate_s(cell: dict, params: dict) -> float:
-    """Expected seconds (pipeline.yaml `estimate`): a native training step of a tiny base costs
-    about 25 ms per sample on one CPU thread; a released base costs nothing here."""
-    pretrain = params.get(f"backbones.{cell.get('backbone')}", {}).get("pretrain") or {}
-    return 1.0 + pretrain.get("steps", 0) * pretrain.get("batch", 8) * 0.025
-
-
 def _locked(ctx: StageContext, bcfg: dict) -> dict:
     """A released checkpoint under the profile's lock: its commit and those of what it loads in turn
     (the SmolVLA VLM, the pi0.5 tokenizer), every file checked now, before any cell loads it; and

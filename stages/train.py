@@ -14,10 +14,9 @@ from graftbench import remote
 from graftbench.backbones.base import load_base_weights
 from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
-from graftbench.graft.protocols import protocol
 from graftbench.recipe import grid_cache, precision
 from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data
-from graftbench.recipe.train import Recipe, cell_steps, fit_node, save_result
+from graftbench.recipe.train import Recipe, fit_node, save_result
 
 
 def cell_setup(ctx: StageContext):
@@ -48,23 +47,6 @@ def cell_setup(ctx: StageContext):
     elif ok:
         grids = grid_cache.GridCache(ctx.input("features"))
     return data, built, grids, dev, prec, ("feature cache" if grids is not None else f"online encoder: {why}")
-
-
-# Seconds per training sample on one CPU thread, measured on the smoke cells (docs/measurements.md):
-# the backbone's forward + backward with the encoder grid cached, and what running the encoder
-# online adds per image (frozen; P2 also back-propagates through it). A guess for the scheduler's
-# first run only: once a cell ran, its recorded time is used instead.
-SAMPLE_S = {"cached": 0.0125, "online": 0.08, "lora": 0.2}
-
-
-def estimate_s(cell: dict, params: dict) -> float:
-    """Expected seconds of one cell (pipeline.yaml `estimate`): longest cells start first."""
-    train = params.get("train", {})
-    batch = params.get(f"backbones.{cell.get('backbone')}", {}).get("batch", {})
-    name = cell.get("protocol", "P1")
-    samples = cell_steps({"steps": 100, **train}, name) * batch.get("micro", 8) * batch.get("accumulation", 1)
-    per = "lora" if protocol(name).lora else "cached" if grid_cache.cacheable(name)[0] else "online"
-    return 2.0 + samples * SAMPLE_S[per]
 
 
 def run(ctx: StageContext) -> None:

@@ -1,0 +1,23 @@
+"""The scheduler's first-run guesses (stages/estimates.py): the order they give the smoke cells."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from graftbench.engine.runner import Workspace
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_online_encoder_cells_are_expected_to_take_longest(tmp_path):
+    ws = Workspace(ROOT, "smoke", store_root=tmp_path / "store")
+    est = ws._estimates(["train", "evaluate"], [], set())
+    train = {label: s for label, s in est.items() if label.startswith("train[")}
+    online = {label for label in train if "shuffled_image" in label or "P2" in label}
+    least_online = min(train[label] for label in online if "siglip_base" in label)
+    assert len(online) == 8 and least_online > 5 * max(s for label, s in train.items() if label not in online)
+    # P2 trains train.steps_by_protocol's 25 steps, a shuffled-image cell 100
+    p2 = train["train[backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P2]"]
+    assert p2 < train["train[backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=shuffled_image]"]
+    evaluate = est["evaluate[backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P2]"]
+    assert evaluate < p2  # an evaluation runs the encoder forward only
