@@ -38,19 +38,14 @@ def _run(ctx: StageContext) -> None:
     expected = ctx.p("data.features", dict)
     source = ctx.p("data.source")
     index, read_from = {}, {}
-    # synthetic suites are generated in child processes, all at once, then checked in order; every
-    # suite's generation parameters are checked first, so a wrong one generates nothing
-    synthetic_suites = {
-        suite: (spec, f"data.suites.{suite}", ctx.root / spec["manifest"])
-        for suite, spec in suites.items()
-        if spec.get("kind") == "synthetic" and spec.get("manifest")
-    }
-    planned = {suite: _synthetic_params(ctx, *args) for suite, args in synthetic_suites.items()}
+    # synthetic suites are generated in child processes, all at once, then checked in order
+    planned = {}  # suite -> (generator, parameters, manifest), all checked before any generation
+    for suite, spec in suites.items():
+        if spec.get("kind") == "synthetic" and spec.get("manifest"):
+            manifest_path = ctx.root / spec["manifest"]
+            planned[suite] = (*_synthetic_params(ctx, spec, f"data.suites.{suite}", manifest_path), manifest_path)
     with ThreadPoolExecutor(max_workers=max(1, len(suites))) as pool:
-        generated = {
-            suite: pool.submit(_synthetic, ctx, suite, *planned[suite], synthetic_suites[suite][2])
-            for suite in synthetic_suites
-        }
+        generated = {suite: pool.submit(_synthetic, ctx, suite, *args) for suite, args in planned.items()}
     for suite, spec in suites.items():
         field = f"data.suites.{suite}"
         kind = spec.get("kind")

@@ -106,7 +106,9 @@ class Precision:
 @dataclass
 class Train:
     steps: int = field(metadata=POSITIVE)
-    steps_by_protocol: dict[ProtocolName, int]  # protocol -> the step budget of its cells, where not `steps`
+    steps_by_protocol: dict[ProtocolName, int] = field(
+        metadata=POSITIVE
+    )  # protocol -> its cells' steps, if not `steps`
     optimizer: Optimizer
     lora_rank: int = field(metadata=POSITIVE)
     checkpoint_every: int = field(metadata=POSITIVE)

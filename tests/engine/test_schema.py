@@ -83,6 +83,16 @@ def test_ranges_and_types_of_the_profile(path, value, words):
     assert err.field == ".".join(path) and words in err.problem
 
 
+@pytest.mark.parametrize(
+    "budgets, field_, words", [({"P3": 5}, "P3", "one of 'native'"), ({"P2": 0}, "P2", "at least 1")]
+)
+def test_a_protocol_step_budget_names_a_known_protocol_and_a_positive_count(budgets, field_, words):
+    data = _profile("smoke")
+    data["train"]["steps_by_protocol"] = budgets
+    err = _error(data)
+    assert err.field == f"train.steps_by_protocol.{field_}" and words in err.problem
+
+
 def test_suite_keys_depend_on_the_kind():
     data = _profile("smoke")
     data["data"]["suites"]["spatial"]["repo_id"] = "lerobot/libero_spatial_image"  # a hub key on a synthetic suite

@@ -166,7 +166,12 @@ def _check_dataclass(value, cls: type, file: str, where: str, variant: str = "")
 
 
 def _check_range(value, meta, file: str, where: str) -> None:
+    """A field's bounds (metadata); those of a mapping field apply to each of its values."""
     if value is None or not meta:
+        return
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_range(item, meta, file, f"{where}.{key}")
         return
     if "choices" in meta and value not in meta["choices"]:
         raise ConfigError(file, where, f"must be one of {list(meta['choices'])}, got {value!r}")
