@@ -23,8 +23,13 @@ smoke: setup-demo
 bases: setup-demo
 	.venv/bin/python -m graftbench.make_bases --profile smoke
 
+# the quick group on two workers (pytest-xdist): 2 cores is the target machine; each test is
+# single-threaded (tests/conftest.py), so two run side by side. The slow group stays serial: its
+# session fixtures (a real smoke store) would be built once per worker.
+TEST_WORKERS ?= 2
+
 test: setup
-	.venv/bin/python -m pytest -m "not slow"
+	.venv/bin/python -m pytest -m "not slow" -n $(TEST_WORKERS)
 
 test-slow: setup
 	.venv/bin/python -m pytest -m slow

@@ -83,7 +83,7 @@ stages:
     entry: stages.features:run
     needs: [split, frames]
     params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
-    uses: ["encoders.{encoder}.model"]
+    uses: ["encoders.{encoder}.model", "encoders.{encoder}.code"]
     matrix: features
     files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits
     estimate: stages.estimates:features_s
@@ -106,7 +106,7 @@ stages:
     entry: stages.train:run
     needs: [split, frames, features, backbone]
     params: [train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
-    uses: ["backbones.{backbone}", "encoders.{encoder}.model", "protocols.{protocol}.model"]
+    uses: ["backbones.{backbone}", "encoders.{encoder}.model", "encoders.{encoder}.code", "protocols.{protocol}.model"]
     files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
     estimate: stages.estimates:train_s
@@ -117,7 +117,7 @@ stages:
     entry: stages.evaluate:run
     needs: [train, split, frames, features, backbone]
     params: [evaluate, train, "backbones.{backbone}", "encoders.{encoder}", data.features, frames.size]
-    uses: ["backbones.{backbone}", "encoders.{encoder}.model", "protocols.{protocol}.model"]
+    uses: ["backbones.{backbone}", "encoders.{encoder}.model", "encoders.{encoder}.code", "protocols.{protocol}.model"]
     files: ["data_hashes/{profile}.lock.json"]
     matrix: runs
     estimate: stages.estimates:evaluate_s
@@ -137,7 +137,7 @@ stages:
     entry: stages.latency:run
     estimate: stages.estimates:latency_s
     params: [latency, encoders]
-    uses: ["encoders.*.model"]
+    uses: ["encoders.*.model", "encoders.*.code"]   # it builds whatever the profile lists, rungs included
     outputs: [latency.json]
     publish: [latency.json]
 

@@ -56,20 +56,21 @@ train:
   threads: 1
 
 backbones:
-  # pretrain: the tiny random-weight variants are first trained natively on each suite (the stage
-  # `backbone`), as the released policies were trained before the study froze them
+  # pretrain: the smoke study's tiny bases (trained natively on each suite, as the released policies
+  # were before the study froze them), shipped in bases/ and checked instead of trained (docs/tour.md):
+  # the same recipe and data, so the same bytes as training them here (docs/calibration.md)
   smolvla:
     variant: tiny
     batch: {micro: 8, accumulation: 1}
     pool_grid: 8
     cuda_dtype: bf16         # frozen (freeze.yaml); on CPU: train.precision.cpu
-    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0, shipped: bases/manifest.json}
   pi05:
     variant: tiny
     batch: {micro: 2, accumulation: 4}
     pool_grid: 8             # deviation (below): 2 x 64 image tokens, as the tiny tower makes natively
     cuda_dtype: bf16         # frozen (freeze.yaml); on CPU: train.precision.cpu
-    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0, shipped: bases/manifest.json}
 
 encoders:   # rungs: no weights (graftbench.graft.rungs)
   calib_pos0: {pretrained: false}

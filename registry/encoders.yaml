@@ -47,41 +47,49 @@ native:
 
 # The calibration ladder (docs/calibration.md): planted-information rungs (graftbench.graft.rungs),
 # fixed encoders that read the one quantity a synthetic suite's action depends on and degrade it by
-# a planted amount, so the order of their scores is known by construction. `noise`: for centroid,
+# a planted amount, so the order of their scores is known by construction. `code`: the module that
+# builds them (its closure joins only the rung cells' keys). `noise`: for centroid,
 # the standard deviation of positional noise in normalised image coordinates (the image spans
 # [-1, 1]); for colour_class, the label-flip rate. The levels come from a measured pilot
 # (docs/calibration.md). Outside freeze.yaml's pool: every cell that uses them is exploratory.
 calib_pos0:
+  code: graftbench.graft.rungs
   model: {extractor: centroid, noise: 0.0}
   display: {name: "calib: position, exact", colour: "#08306b"}
   exploratory: &calibration "calibration ladder (docs/calibration.md): planted information, not a candidate of the study"
 
 calib_pos1:
-  model: {extractor: centroid, noise: 0.2}
-  display: {name: "calib: position, noise 0.2", colour: "#2171b5"}
+  code: graftbench.graft.rungs
+  model: {extractor: centroid, noise: 0.15}
+  display: {name: "calib: position, noise 0.15", colour: "#2171b5"}
   exploratory: *calibration
 
 calib_pos2:
-  model: {extractor: centroid, noise: 0.3}
-  display: {name: "calib: position, noise 0.3", colour: "#6baed6"}
+  code: graftbench.graft.rungs
+  model: {extractor: centroid, noise: 0.2}
+  display: {name: "calib: position, noise 0.2", colour: "#6baed6"}
   exploratory: *calibration
 
 calib_cls0:
+  code: graftbench.graft.rungs
   model: {extractor: colour_class, noise: 0.0}
   display: {name: "calib: class, exact", colour: "#00441b"}
   exploratory: *calibration
 
 calib_cls1:
-  model: {extractor: colour_class, noise: 0.15}
-  display: {name: "calib: class, 15% flipped", colour: "#238b45"}
+  code: graftbench.graft.rungs
+  model: {extractor: colour_class, noise: 0.2}
+  display: {name: "calib: class, 20% flipped", colour: "#238b45"}
   exploratory: *calibration
 
 calib_cls2:
-  model: {extractor: colour_class, noise: 0.3}
-  display: {name: "calib: class, 30% flipped", colour: "#74c476"}
+  code: graftbench.graft.rungs
+  model: {extractor: colour_class, noise: 0.4}
+  display: {name: "calib: class, 40% flipped", colour: "#74c476"}
   exploratory: *calibration
 
 calib_blind:
+  code: graftbench.graft.rungs
   model: {extractor: blind}
   display: {name: "calib: blind", colour: "#bdbdbd"}
   exploratory: *calibration

@@ -7,6 +7,7 @@ bench/extension.py reads the same edit from a finished store's plan."""
 from __future__ import annotations
 
 import importlib.util
+import shutil
 import types
 
 import pytest
@@ -22,9 +23,9 @@ _spec.loader.exec_module(extension)
 AGGREGATES = {"controls", "latency", "stats", "resources", "paper"}  # stages that read every encoder's cells
 
 
-def planned_keys(repo, store) -> dict[str, str]:
+def planned_keys(repo, store, profile: str = "smoke") -> dict[str, str]:
     """{node: key} of every node, each node's outputs standing in as a digest of its key."""
-    ws = Workspace(repo, "smoke", store_root=store, exploratory=True)
+    ws = Workspace(repo, profile, store_root=store, exploratory=True)
     done, keys = {}, {}
     for name in ws.pipeline.order():
         for node in ws.nodes[name]:
@@ -79,3 +80,30 @@ def test_a_backbones_code_joins_its_own_cells_only(tmp_path):
     assert "graftbench.backbones.pi05.modeling" in cells["pi05"]
     assert not [m for m in cells["smolvla"] if m.startswith("graftbench.backbones.pi05")]
     assert not [m for m in cells["pi05"] if m.startswith("graftbench.backbones.smolvla")]
+
+
+def test_the_rungs_code_joins_the_rung_cells_only(tmp_path):
+    """The calibration rungs are built by their entry's `code` (graftbench.graft.rungs), not by an
+    import in graft/encoders.py: an edit to them re-keys the cells that use a rung, and of the smoke
+    study only latency (which builds whatever a profile lists, so it reads every entry's code) and
+    what reads it; no smoke cell."""
+    ws = Workspace(ROOT, "calibration", store_root=tmp_path / "s0")
+    rung_cell = next(n for n in ws.nodes["train"] if n.cell["encoder"] == "calib_pos1")
+    assert "graftbench.graft.rungs" in ws.node_code(rung_cell)
+    smoke = Workspace(ROOT, "smoke", store_root=tmp_path / "s1")
+    for stage in ("features", "train", "evaluate"):
+        for node in smoke.nodes[stage]:
+            assert not {"graftbench.graft.rungs", "graftbench.data.synthetic"} & set(smoke.node_code(node)), node.label
+
+    repo = extension.copy_checkout(tmp_path / "repo")
+    (repo / "src").unlink()  # copy_checkout links src/: edit a copy, never the checkout's own files
+    shutil.copytree(ROOT / "src", repo / "src", ignore=shutil.ignore_patterns("__pycache__"))
+    before = {p: planned_keys(repo, tmp_path / f"b-{p}", p) for p in ("smoke", "calibration")}
+    with (repo / "src" / "graftbench" / "graft" / "rungs.py").open("a") as f:
+        f.write("\n\ndef _an_edit():\n    return None\n")
+    after = {p: planned_keys(repo, tmp_path / f"a-{p}", p) for p in ("smoke", "calibration")}
+    changed = {p: {label for label in before[p] if after[p][label] != before[p][label]} for p in before}
+    assert changed["smoke"] == {"latency", "stats", "resources", "paper"}, changed["smoke"]
+    rung_nodes = {label for label in before["calibration"] if "encoder=calib_" in label}
+    assert rung_nodes and rung_nodes <= changed["calibration"]
+    assert not {label.split("[")[0] for label in changed["calibration"]} & {"fetch", "split", "frames", "backbone"}

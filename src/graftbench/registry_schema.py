@@ -114,6 +114,19 @@ class EncoderEntry(_Strict):
     display: Display
     # why the entry is outside freeze.yaml's pool ("": a study candidate); its cells run exploratory
     exploratory: str = ""
+    # the module that builds a planted-information rung (graftbench.graft.rungs), as a backbone's
+    # `code`: its import closure joins the keys of the cells that use this entry, and only theirs
+    # (graft.encoders imports it by this name, so it is not in every encoder node's closure); none
+    # for a timm or native entry, which timm or the backbone builds
+    code: str | None = None
+
+    @model_validator(mode="after")
+    def _code_builds_rungs(self) -> EncoderEntry:
+        if self.model.is_rung and not self.code:
+            raise ValueError("a planted-information rung names the module that builds it: code: graftbench.graft.rungs")
+        if self.code and not self.model.is_rung:
+            raise ValueError("only a planted-information rung has `code` (timm or the backbone builds this entry)")
+        return self
 
 
 # ---- backbones ---------------------------------------------------------------------------------

@@ -213,6 +213,9 @@ def test_a_rung_has_no_weights_and_no_lora():
         add_lora(build_encoder(name, pretrained_tag=None), 8)
 
 
+CODE = "graftbench.graft.rungs"
+
+
 def _validate(entry: dict) -> dict:
     from graftbench.engine.schema import validate
     from graftbench.registry_schema import EncoderEntry
@@ -223,8 +226,16 @@ def _validate(entry: dict) -> dict:
 def test_the_schema_keeps_timm_entries_as_they_were_and_checks_rungs():
     timm_entry = {"model": {"timm": "repvit_m1", "tap": "features", "lora": "pointwise"}, "display": {"name": "R"}}
     assert set(_validate(timm_entry)["model"]) == {"timm", "tap", "create_kwargs", "lora"}
-    rung = _validate({"model": {"extractor": "centroid", "noise": 0.2}, "display": {"name": "c"}})
-    assert rung["model"] == {"extractor": "centroid", "noise": 0.2}
+    rung = _validate({"code": CODE, "model": {"extractor": "centroid", "noise": 0.2}, "display": {"name": "c"}})
+    assert rung["model"] == {"extractor": "centroid", "noise": 0.2} and rung["code"] == CODE
+    assert _validate(timm_entry)["code"] is None
+    # a rung names the module that builds it (its closure joins only its cells' keys); timm builds the rest
+    for entry, message in (
+        ({"model": {"extractor": "centroid"}, "display": {"name": "c"}}, "names the module that builds it"),
+        ({**timm_entry, "code": CODE}, "only a planted-information rung has `code`"),
+    ):
+        with pytest.raises(ConfigError, match=message):
+            _validate(entry)
     bad = {
         "nois": "did you mean 'noise'",
         "tap": "takes only extractor and noise",
@@ -237,11 +248,11 @@ def test_the_schema_keeps_timm_entries_as_they_were_and_checks_rungs():
     }
     for case, message in bad.items():
         with pytest.raises(ConfigError, match=message) as info:
-            _validate({"model": models[case], "display": {"name": "c"}})
+            _validate({"code": CODE, "model": models[case], "display": {"name": "c"}})
         assert "calib_x.model" in str(info.value) and "\n" not in str(info.value)
     for model, message in (
         ({"extractor": "blind", "noise": 0.1}, "noise must be 0"),
         ({"extractor": "colour_class", "noise": 0.8}, "past chance"),
     ):
         with pytest.raises(ConfigError, match=message):
-            _validate({"model": model, "display": {"name": "c"}})
+            _validate({"code": CODE, "model": model, "display": {"name": "c"}})

@@ -24,6 +24,7 @@ entry re-run.
 from __future__ import annotations
 
 import hashlib
+import importlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -150,14 +151,14 @@ def build_encoder(
     import timm
 
     spec = model_entry(name)
-    if spec.is_rung:  # a planted-information rung (graft.rungs): no architecture, no weights
-        from . import rungs
-
+    if spec.is_rung:  # a planted-information rung: no architecture, no weights
         if pretrained or weights_file or pretrained_tag:
             raise ValueError(
                 f"encoders.{name}: a planted-information rung has no weights: set pretrained: false and no pretrained_tag"
             )
-        return rungs.build(name, spec)
+        # by the entry's `code` (graftbench.graft.rungs), not an import here: so the rungs' code is in
+        # the keys of the cells that use a rung, not of every encoder's (docs/design.md, Registries)
+        return importlib.import_module(registry.section("encoders", name, "code")).build(name, spec)
     if not spec.timm:
         raise KeyError(f"encoder '{name}' is built by the backbone, not by timm")
     tag = check_tag(name, spec.timm, pretrained_tag)
