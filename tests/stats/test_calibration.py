@@ -179,3 +179,23 @@ def test_a_rung_pair_lost_in_seed_noise_names_its_power():
         rows["calibration:smolvla/spatial"]["status"] == "fail" and why in rows["calibration:smolvla/spatial"]["note"]
     )
     assert rows["calibration:smolvla/object"]["status"] == "pass"
+
+
+def test_a_pair_whose_seeds_agree_but_whose_episodes_do_not_names_the_episodes():
+    """Every seed puts the better rung lower, but it is lower on 7 of the 12 validation episodes and
+    higher on 5 (the same episodes for every seed): the pair fails on its bootstrap interval, and
+    why says the episodes limit it, not a seed-test power that more seeds would raise."""
+    rows = _rows(LADDER_LEVELS, seeds=(42, 43, 44), noise=0.0)
+    exact = {(r["backbone"], r["seed"]): r for r in rows if r["encoder"] == "calib_pos0"}
+    for r in rows:
+        if r["encoder"] == "calib_pos1":
+            a = exact[(r["backbone"], r["seed"])]["per_episode"]
+            for e, entry in r["per_episode"].items():  # 0.004 worse, then +-0.05 by episode
+                entry["sse"] = a[e]["sse"] + 100 * (0.004 + (0.05 if int(e) < 7 else -0.05))
+            r["val_mse"] = sum(x["sse"] for x in r["per_episode"].values()) / (100 * len(r["per_episode"]))
+    cell = calibration.check(rows, {"planted": LADDER}, BOOT)["cells"]["smolvla/spatial"]
+    pair = next(p for p in cell["pairs"] if (p["a"], p["b"]) == ("calib_pos0", "calib_pos1"))
+    assert not pair["holds"] and pair["a_lower_seeds"] == 3 and pair["interval"][1] > 0
+    why = next(w for w in cell["why"] if w.startswith("calib_pos0 < calib_pos1"))
+    assert "over the 12 validation episodes" in why and "not the seeds, limit this pair" in why
+    assert "would give 0.8" not in why

@@ -129,8 +129,14 @@ def _cell(rows, summary, backbone, suite, tiers, close_fraction, boot) -> dict:
                 if not consistent:
                     reasons.append(f"{a} lower on {d[f'{a}_lower']} of {len(d['seeds'])} seeds")
                 if not clear and ci:
-                    reasons.append(f"bootstrap interval of {a} - {b} [{ci['lo']:+.4f}, {ci['hi']:+.4f}] reaches 0")
-                if entry.get("power") is not None:
+                    reasons.append(
+                        f"bootstrap interval of {a} - {b} [{ci['lo']:+.4f}, {ci['hi']:+.4f}] reaches 0 "
+                        f"(over the {boot.get('episodes', '?')} validation episodes, which every seed shares)"
+                    )
+                if consistent and gap > 0:
+                    # the seeds agree: the power of the seed test below would be beside the point
+                    reasons.append(f"every seed has {a} lower: the validation episodes, not the seeds, limit this pair")
+                elif entry.get("power") is not None:
                     reasons.append(
                         f"at a relative gap of {100 * entry['relative']:.1f}% and seed spread "
                         f"{100 * entry['relative_std']:.1f}% the pair test has power {entry['power']:.2f} "
