@@ -10,13 +10,19 @@ order for the first run.
 
 from __future__ import annotations
 
+from graftbench.graft.encoders import model_entry
 from graftbench.graft.protocols import protocol
 from graftbench.recipe.grid_cache import cacheable
 from graftbench.recipe.train import cell_steps
 
-# one frozen forward pass of the encoder per image at 112 px (the feature caches: 816 images each)
-FORWARD_S = {"siglip_base": 0.10, "dinov2_small": 0.037, "fastvit_sa12": 0.018, "repvit_m1": 0.009}
+# one frozen forward pass of the encoder per image at 112 px (the feature caches: 744-816 images
+# each); SigLIP-B and DINOv2-S re-measured on the tour at 2f35647 (86.1 s and 31.6 s for 744 images)
+FORWARD_S = {"siglip_base": 0.115, "dinov2_small": 0.042, "fastvit_sa12": 0.018, "repvit_m1": 0.009}
+# a pass inside a train or evaluate cell (shuffled-image, P2) also resizes, permutes and batches
+# per step: the tour's shuffled-image cell took 0.131 s per SigLIP-B image against 0.116 cached
+ONLINE_FACTOR = 1.13
 FORWARD_DEFAULT_S = 0.05
+RUNG_S = 0.0005  # a rung's per-image extraction (graft.rungs)
 BACKWARD_FACTOR = 3.0  # a LoRA step's forward and backward through the encoder, per forward
 CACHED_SAMPLE_S = 0.014  # the backbone's forward and backward per training sample, encoder grid cached
 VAL_WINDOWS = 100  # the smoke suites have 67-100 validation windows
@@ -26,7 +32,18 @@ SHIPPED_BASE_S = 2.0
 def _forward_s(encoder: str, params: dict) -> float:
     # a stage declares either the whole `train` block or `train.encoder_input` alone
     side = params.get("train.encoder_input") or params.get("train", {}).get("encoder_input") or 224
-    return FORWARD_S.get(encoder, FORWARD_DEFAULT_S) * (side / 112) ** 2
+    return _per_image_s(encoder) * (side / 112) ** 2
+
+
+def _per_image_s(encoder: str) -> float:
+    """A candidate's measured pass, a planted-information rung's (a colour mask and a small matrix
+    product, no network: the calibration profile's 28 feature caches take about a second each)."""
+    if encoder in FORWARD_S:
+        return FORWARD_S[encoder]
+    try:
+        return RUNG_S if model_entry(encoder).is_rung else FORWARD_DEFAULT_S
+    except (KeyError, ValueError):  # not a registry entry (a test's toy, a profile's own name)
+        return FORWARD_DEFAULT_S
 
 
 def _cameras(params: dict) -> int:
@@ -40,7 +57,7 @@ def _online_s(cell: dict, params: dict, training: bool) -> float:
     if cacheable(name)[0] or cell.get("encoder") == "native":
         return 0.0
     factor = BACKWARD_FACTOR if training and protocol(name).lora else 1.0
-    return _cameras(params) * _forward_s(cell.get("encoder", ""), params) * factor
+    return _cameras(params) * _forward_s(cell.get("encoder", ""), params) * factor * ONLINE_FACTOR
 
 
 def backbone_s(cell: dict, params: dict) -> float:
@@ -104,7 +121,7 @@ def latency_s(cell: dict, params: dict) -> float:
     runs = cfg.get("iterations", 20) + cfg.get("warmup", 2)
     scale = (cfg.get("size", 224) / 112) ** 2
     names = [e for e in params.get("encoders") or {} if e != "native"]
-    return LATENCY_BUILD_S * (1 + len(names)) + sum(runs * FORWARD_S.get(e, FORWARD_DEFAULT_S) * scale for e in names)
+    return LATENCY_BUILD_S * (1 + len(names)) + sum(runs * _per_image_s(e) * scale for e in names)
 
 
 def controls_s(cell: dict, params: dict) -> float:

@@ -21,3 +21,14 @@ def test_online_encoder_cells_are_expected_to_take_longest(tmp_path):
     assert p2 < train["train[backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=shuffled_image]"]
     evaluate = est["evaluate[backbone=smolvla,suite=spatial,encoder=siglip_base,seed=42,protocol=P2]"]
     assert evaluate < p2  # an evaluation runs the encoder forward only
+
+
+def test_a_rungs_feature_cache_is_expected_to_take_seconds(tmp_path):
+    """A planted-information rung is a colour mask, not a network: the calibration profile's 8 rung
+    caches took 0.8-1.7 s each, and a network's guess (FORWARD_DEFAULT_S) made them 60 s."""
+    ws = Workspace(ROOT, "calibration", store_root=tmp_path / "store")
+    est = ws.planner.estimates(["features"], [], set())
+    assert len(est) == 8 and max(est.values()) < 5
+    smoke = Workspace(ROOT, "smoke", store_root=tmp_path / "smoke")
+    siglip = smoke.planner.estimates(["features"], [], set())["features[suite=spatial,encoder=siglip_base]"]
+    assert siglip > 20 * max(est.values())
