@@ -23,9 +23,11 @@ FORWARD_S = {"siglip_base": 0.115, "dinov2_small": 0.042, "fastvit_sa12": 0.018,
 ONLINE_FACTOR = 1.13
 FORWARD_DEFAULT_S = 0.05
 RUNG_S = 0.0005  # a rung's per-image extraction (graft.rungs)
-BACKWARD_FACTOR = 3.0  # a LoRA step's forward and backward through the encoder, per forward
+BACKWARD_FACTOR = (
+    2.2  # a LoRA step's forward and backward through the encoder, per forward (smoke, 26d30bc: SigLIP-B P2 93-112 s)
+)
 CACHED_SAMPLE_S = 0.014  # the backbone's forward and backward per training sample, encoder grid cached
-VAL_WINDOWS = 100  # the smoke suites have 67-100 validation windows
+VAL_WINDOWS = 85  # the smoke suites have 67-100 validation windows
 SHIPPED_BASE_S = 2.0
 
 
@@ -37,7 +39,7 @@ def _forward_s(encoder: str, params: dict) -> float:
 
 def _per_image_s(encoder: str) -> float:
     """A candidate's measured pass, a planted-information rung's (a colour mask and a small matrix
-    product, no network: the calibration profile's 28 feature caches take about a second each)."""
+    product, no network: the calibration profile's 8 feature caches took 0.8-1.7 s each)."""
     if encoder in FORWARD_S:
         return FORWARD_S[encoder]
     try:
@@ -83,8 +85,9 @@ def train_s(cell: dict, params: dict) -> float:
 
 
 def evaluate_s(cell: dict, params: dict) -> float:
-    """The validation windows, ten flow-matching steps each: 1-4 s with the cache, up to 30 s online."""
-    return 3.0 + VAL_WINDOWS * _online_s(cell, params, training=False) * 1.2
+    """The validation windows, ten flow-matching steps each: 1.2-4 s with the cache, 16-25 s online
+    (smoke, 26d30bc)."""
+    return 2.3 + VAL_WINDOWS * _online_s(cell, params, training=False)
 
 
 # ---- the stages with one node each (measured on the smoke DAG from an empty store, commit aaed1d4)

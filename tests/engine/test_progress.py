@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import json
 
-from graftbench.engine.progress import DEFAULT_S, OVERALL_PRIOR_S, PRIOR_S, Progress
+from graftbench.engine.progress import DEFAULT_S, NODE_OVERHEAD_S, OVERALL_PRIOR_S, PRIOR_S, Progress
 
 
 def test_estimates_come_from_the_nodes_own_history_then_the_stage_median():
@@ -43,10 +43,12 @@ def test_the_time_left_follows_the_schedule_not_the_sum():
     clock = Clock()
     p = Progress({"gen": 10.0, "x[1]": 10.0, "x[2]": 10.0, "long": 100.0}, workers=2, clock=clock)
     p.follow({"gen": [], "x[1]": ["gen"], "x[2]": ["gen"], "long": ["x[1]"]})
-    assert p.left_s() == 120.0  # gen, then x[1] (its chain is longer) beside x[2], then long alone
+    # gen, then x[1] (its chain is longer) beside x[2], then long alone; each still to start costs
+    # its worker NODE_OVERHEAD_S more
+    assert p.left_s() == 120.0 + 3 * NODE_OVERHEAD_S
     p.started(["gen"])
     clock.now = 4.0
-    assert p.left_s() == 116.0  # gen has 6 s to go
+    assert p.left_s() == 116.0 + 2 * NODE_OVERHEAD_S  # gen has 6 s to go, and no overhead left
 
 
 def test_stage_ratios_correct_the_estimates_from_finished_nodes():
@@ -59,7 +61,7 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
     p.finished("fetch")  # three times its guess: a guess says nothing about the machine
     overall, stages = p.ratios()
     assert overall == 1.0 and stages["fetch"] == 3.0
-    assert p.left_s() == 50.0
+    assert p.left_s() == 50.0 + 5 * NODE_OVERHEAD_S
     for i in range(2):  # the train cells take twice their estimate on this machine
         p.started([f"train[{i}]"])
         clock.now += 20.0
@@ -68,7 +70,7 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
     assert overall == (40 + OVERALL_PRIOR_S) / (20 + OVERALL_PRIOR_S)
     assert stages["train"] == (40 + PRIOR_S * overall) / (20 + PRIOR_S)
     # two train cells at the train ratio, the evaluation (no node of its own yet) at the overall one
-    assert p.left_s() == 20 * stages["train"] + 10 * overall
+    assert p.left_s() == 20 * stages["train"] + 10 * overall + 3 * NODE_OVERHEAD_S
     assert p.share_done() == 50 / 80
 
 

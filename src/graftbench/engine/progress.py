@@ -17,8 +17,9 @@ have finished in this run:
 * the time left is the length of the rest of the schedule, not the remaining seconds divided by
   the workers: the nodes still to run are list-scheduled on the workers in the runner's order
   (longest path to the end first, each once its upstream nodes are done, `follow`), and a running
-  node is expected to need its corrected estimate less the time it has run. At the end of a run
-  one long node often runs alone; dividing by the workers halved that tail.
+  node is expected to need its corrected estimate less the time it has run, and each node still to
+  start `NODE_OVERHEAD_S` more. At the end of a run one long node often runs alone; dividing by the
+  workers halved that tail.
 
 On a terminal the line is rewritten in place; in a log (CI, SLURM) it is printed once per finished
 node. `quiet` prints nothing. Measured accuracy: docs/measurements.md (bench/smoke_matrix.py
@@ -43,6 +44,11 @@ PRIOR_S = 60.0
 OVERALL_PRIOR_S = 1000.0
 # a running node past its corrected estimate is expected to need this share of it again
 OVERDUE_SHARE = 0.1
+# seconds a worker spends between two nodes (dispatch, the manifest, hashing and publishing the
+# outputs), which no node's own time holds: on the cold smoke run (26d30bc) the two workers' slots
+# held 2 x 1,332 s, the nodes 2,542 s, the stages that leave one worker idle (frames, the report)
+# about 46 s, so 0.48 s a node for 160 nodes; it is 3-5% of a run of 10-15 s nodes
+NODE_OVERHEAD_S = 0.5
 
 
 class Discard:
@@ -190,6 +196,7 @@ class Progress:
                 path[label] = need[label] + max((longest(d) for d in below.get(label, ())), default=0.0)
             return path[label]
 
+        need = {label: s + (0.0 if label in running else NODE_OVERHEAD_S) for label, s in need.items()}
         events = [(s, label) for label, s in running.items()]
         heapq.heapify(events)
         waiting = {label: set(ups) for label, ups in deps.items() if label not in running}
