@@ -1,4 +1,5 @@
-# The calibration ladder (docs/calibration.md): the smoke profile's suites and tiny bases, and
+# The calibration ladder (docs/calibration.md): the smoke profile's generators at 192 episodes a
+# suite (38 validation episodes: 13 were too few for the bootstrap), tiny bases trained on them, and
 # planted-information rungs (graftbench.graft.rungs): fixed encoders that read the quantity each
 # synthetic suite's action depends on -- the red target's position on spatial, the square's colour
 # class on object -- degraded by a planted amount, then a blind one. The order of their scores is
@@ -7,7 +8,7 @@
 # recovered. It tests the ranking machinery, not any encoder: random-weight tiny backbones,
 # synthetic suites.
 name: calibration
-description: planted-information ladder (position and colour-class rungs with planted noise) on the smoke suites and bases
+description: planted-information ladder (position and colour-class rungs with planted noise) on 192-episode synthetic suites
 exploratory: the calib_* encoders are a calibration ladder outside freeze.yaml's encoder pool
 
 data:
@@ -21,19 +22,19 @@ data:
     spatial:
       kind: synthetic
       generator: synthetic_spatial
-      episodes: 64
+      episodes: 192
       length: [52, 58]
       image_size: 128
       seed: 0
-      manifest: data_hashes/synthetic_spatial.json
+      manifest: data_hashes/calibration_spatial.json
     object:
       kind: synthetic
       generator: synthetic_object
-      episodes: 64
+      episodes: 192
       length: [52, 58]
       image_size: 128
       seed: 1
-      manifest: data_hashes/synthetic_object.json
+      manifest: data_hashes/calibration_object.json
 
 split:
   val_fraction: 0.2
@@ -56,21 +57,21 @@ train:
   threads: 1
 
 backbones:
-  # pretrain: the smoke study's tiny bases (trained natively on each suite, as the released policies
-  # were before the study froze them), shipped in bases/ and checked instead of trained (docs/tour.md):
-  # the same recipe and data, so the same bytes as training them here (docs/calibration.md)
+  # pretrain: the tiny random-weight variants, trained natively on each suite (the stage `backbone`),
+  # as the released policies were before the study froze them; here, not shipped: the calibration's
+  # suites are three times the smoke study's (docs/calibration.md)
   smolvla:
     variant: tiny
     batch: {micro: 8, accumulation: 1}
     pool_grid: 8
     cuda_dtype: bf16         # frozen (freeze.yaml); on CPU: train.precision.cpu
-    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0, shipped: bases/manifest.json}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
   pi05:
     variant: tiny
     batch: {micro: 2, accumulation: 4}
     pool_grid: 8             # deviation (below): 2 x 64 image tokens, as the tiny tower makes natively
     cuda_dtype: bf16         # frozen (freeze.yaml); on CPU: train.precision.cpu
-    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0, shipped: bases/manifest.json}
+    pretrain: {steps: 1000, lr: 5.0e-4, batch: 8, seed: 0}
 
 encoders:   # rungs: no weights (graftbench.graft.rungs)
   calib_pos0: {pretrained: false}
