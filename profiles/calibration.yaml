@@ -26,7 +26,7 @@ data:
       length: [52, 58]
       image_size: 128
       seed: 0
-      manifest: data_hashes/calibration_spatial.json
+      manifest: data_hashes/v2_spatial.json   # v2: the calibration's second suite size (192 episodes)
     object:
       kind: synthetic
       generator: synthetic_object
@@ -34,7 +34,7 @@ data:
       length: [52, 58]
       image_size: 128
       seed: 1
-      manifest: data_hashes/calibration_object.json
+      manifest: data_hashes/v2_object.json
 
 split:
   val_fraction: 0.2
