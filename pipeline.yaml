@@ -82,7 +82,7 @@ stages:
     description: the frozen encoder's output grid for every window-start frame (shared by every backbone, seed and head)
     entry: stages.features:run
     needs: [split, frames]
-    params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input]
+    params: [features, "encoders.{encoder}", train.normalisation, train.encoder_input, train.precision]
     uses: ["encoders.{encoder}.model", "encoders.{encoder}.code"]
     matrix: features
     files: ["data_hashes/{profile}.lock.json"]   # remote inputs at their locked commits

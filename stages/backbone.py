@@ -27,7 +27,7 @@ import torch
 
 from graftbench import lock, remote, safetensors_stream
 from graftbench.atomic import write_json_atomic
-from graftbench.backbones.base import GraftSpec
+from graftbench.backbones.base import RECIPE_SETTINGS, RECORDED_SETTINGS, GraftSpec
 from graftbench.engine.context import StageContext, plain
 from graftbench.engine.errors import ConfigError
 from graftbench.engine.hashing import canonical_json, sha256_file
@@ -137,6 +137,7 @@ def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: dict) -> None:
             "base": f"{bcfg['variant']} trained by `make bases`, shipped in {relative}",
             "trained_here": False,
             "cuda_dtype": bcfg["cuda_dtype"],
+            "recipe_settings": RECIPE_SETTINGS,
             "shipped": {"manifest": relative, "file": entry["file"], "sha256": entry["sha256"]},
             "pretrain": asked["pretrain"],
             "loss": entry["loss"],
@@ -153,7 +154,8 @@ def _locked(ctx: StageContext, bcfg: dict) -> dict:
     out = {"layers": bcfg["layers"]} if bcfg.get("layers") else {}
     with remote.pinned(ctx.root, ctx.profile) as pin:
         if Path(bcfg["variant"]).is_dir():
-            return {**out, "stored_dtypes": _stored_dtypes(Path(bcfg["variant"]))}
+            folder = Path(bcfg["variant"])
+            return {**out, "stored_dtypes": _stored_dtypes(folder), "released_settings": _released_settings(folder)}
         if pin is None:
             return out
         variant = bcfg["variant"]
@@ -162,7 +164,20 @@ def _locked(ctx: StageContext, bcfg: dict) -> dict:
         for more in lock.loaded_in_turn(lock.RemoteInput(variant, "model", "backbone"), folder):
             remote.folder(more.repo_id)
             loads[more.repo_id] = remote.revision(more.repo_id)
-        return {**out, "revision": remote.revision(variant), "loads": loads, "stored_dtypes": _stored_dtypes(folder)}
+        return {
+            **out,
+            "revision": remote.revision(variant),
+            "loads": loads,
+            "stored_dtypes": _stored_dtypes(folder),
+            "released_settings": _released_settings(folder),
+        }
+
+
+def _released_settings(folder: Path) -> dict:
+    """What the released config.json says of the settings the recipe fixes or records (absent
+    ones are left out): beside `recipe_settings`, the record of what a cell overrides."""
+    config = json.loads((folder / "config.json").read_text())
+    return {k: config[k] for k in (*RECIPE_SETTINGS, *RECORDED_SETTINGS) if k in config}
 
 
 def _stored_dtypes(folder: Path) -> dict[str, int]:
@@ -187,6 +202,7 @@ def run(ctx: StageContext) -> None:
             "base": bcfg["variant"],
             "trained_here": False,
             "cuda_dtype": bcfg["cuda_dtype"],
+            "recipe_settings": RECIPE_SETTINGS,  # set on the released config by every cell (backbones.base)
         }
         doc.update(_locked(ctx, bcfg))
         write_json_atomic(ctx.out / "base.json", doc)
@@ -216,6 +232,7 @@ def run(ctx: StageContext) -> None:
             "base": f"{bcfg['variant']} trained here",
             "trained_here": True,
             "cuda_dtype": bcfg["cuda_dtype"],  # the cells' frozen weights on CUDA; trained here in fp32
+            "recipe_settings": RECIPE_SETTINGS,
             "pretrain": {k: v for k, v in pretrain.items() if k != "shipped"},
             "losses": losses,
         },

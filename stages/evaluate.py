@@ -48,8 +48,6 @@ def run(ctx: StageContext) -> None:
         cfg["sampling_seed"],
         cfg["control_seed"],
         cfg["batch_size"],
-        dev,
-        prec,
         progress=ctx.progress,
     )
     ctx.note(wall_s=round(time.perf_counter() - t0, 3), device=dev, **peak_memory_mb(dev))
@@ -61,6 +59,7 @@ def run(ctx: StageContext) -> None:
         "steps": trained["steps"],
         **encoder_weights(built),
         "compute_dtype": built.compute_dtype,  # the frozen weights' dtype on this run's device (recipe.precision)
+        "backbone_settings": built.settings,  # compile, checkpointing, decoding steps, attention (backbones.base)
     }
     write_json_atomic(ctx.out / "run.json", check(ResultRow, row, "run.json"), indent=None)
     mcap_log.write(ctx.out / "run.mcap", trained["losses"], predictions, ctx.cfg.data.features.fps)

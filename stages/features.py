@@ -1,9 +1,15 @@
 """features: the frozen encoder's output grid for every window-start frame, once per
 (encoder, suite) cell, shared by every backbone, seed, head and cacheable protocol
 (recipe.grid_cache).
+
+It runs where the cells run (recipe.cell.device: the GPU when there is one), under the autocast
+the cells use there (train.precision for that device), so a cached grid is what a cell would
+compute online; on the CPU in fp32 the grids are bit-identical to an encoder run in place.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 import torch
@@ -11,10 +17,10 @@ import torch
 from graftbench import remote
 from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec, frozen_encoder
-from graftbench.engine.context import StageContext
+from graftbench.engine.context import StageContext, plain
 from graftbench.graft.interface import GraftedVision, InterfaceSpec
-from graftbench.recipe import grid_cache
-from graftbench.recipe.cell import load_data
+from graftbench.recipe import grid_cache, precision
+from graftbench.recipe.cell import device, load_data
 
 
 def run(ctx: StageContext) -> None:
@@ -40,8 +46,22 @@ def run(ctx: StageContext) -> None:
         InterfaceSpec(encoder.channels, 1, 1, normalisation=spec.normalisation, input_size=spec.input_size), encoder
     )
     frames = np.unique(np.concatenate([data.train, data.val]))
-    with torch.no_grad():
-        meta = grid_cache.compute(vision, data.cache, frames, ctx.out, cfg.features.batch_size, progress=ctx.progress)
+    dev = device()
+    prec = precision.resolve(plain(cfg.train.precision), "cuda" if dev == "cuda" else "cpu")
+    t0 = time.perf_counter()
+    meta = grid_cache.compute(
+        vision,
+        data.cache,
+        frames,
+        ctx.out,
+        cfg.features.batch_size,
+        progress=ctx.progress,
+        device=dev,
+        autocast=lambda: precision.autocast(dev, prec),
+    )
+    wall = time.perf_counter() - t0
+    images = meta["frames"] * len(meta["cameras"])
+    ctx.note(device=dev, precision=prec, encode_s=round(wall, 3), images_per_s=round(images / max(wall, 1e-9), 1))
     write_json_atomic(
         ctx.out / "features.json",
         {

@@ -29,11 +29,12 @@ def device_label(device: str, threads: int) -> str:
     return f"{platform.processor() or platform.machine()} CPU, {threads} thread(s), {PRECISION[device]}"
 
 
-def measure(encoder, device: str, size: int, iterations: int, warmup: int) -> float:
-    """Median forward time in milliseconds of one (1, 3, size, size) image."""
+def measure(encoder, device: str, size: int, iterations: int, warmup: int, precision: str | None = None) -> float:
+    """Median forward time in milliseconds of one (1, 3, size, size) image, under `precision`'s
+    autocast (default: the table's, PRECISION)."""
     x = torch.rand(1, 3, size, size, device=device) * 2 - 1
     times = []
-    with torch.no_grad(), autocast(device, PRECISION[device]):
+    with torch.no_grad(), autocast(device, precision or PRECISION[device]):
         for i in range(warmup + iterations):
             if device == "cuda":
                 torch.cuda.synchronize()

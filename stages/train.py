@@ -41,7 +41,7 @@ def cell_setup(ctx: StageContext):
             ctx.profile_path, f"backbones.{cell['backbone']}.cuda_dtype", str(exc), "bf16 with bf16 autocast, or fp32"
         ) from None
     with remote.pinned(ctx.root, ctx.profile):  # a released checkpoint, timm weights: at their locked commits
-        built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev, dtype)
+        built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev, dtype, prec)
     line, facts = load_summary(built, dev)  # the cast to the compute dtype happened at load
     ctx.log(line)
     ctx.note(**facts)
@@ -53,7 +53,7 @@ def cell_setup(ctx: StageContext):
     ok, why = grid_cache.cacheable(cell["protocol"])
     grids = None
     if ok and built.vision.spec.image_control == "zero":
-        grids = grid_cache.ConstantGrid(built.vision, features.image_size, len(features.cameras))
+        grids = grid_cache.ConstantGrid(built, features.image_size, len(features.cameras))
     elif ok:
         grids = grid_cache.GridCache(ctx.input("features"))
     return data, built, grids, dev, prec, ("feature cache" if grids is not None else f"online encoder: {why}")

@@ -56,6 +56,8 @@ class ResultRow(_Record):
     token_grid: str | None  # "<tokens>x<width>" per camera, as the language model receives them
     steps: int
     compute_dtype: str  # the frozen weights' dtype on this run's device (recipe.precision.compute_dtype)
+    # the policy config's settings the recipe fixes or depends on (backbones.base.RECIPE_SETTINGS)
+    backbone_settings: dict[str, Any]
     # which weights the candidate encoder stands for (None for the backbone's own tower)
     pretrained_tag: str | None
     hf_hub_id: str | None

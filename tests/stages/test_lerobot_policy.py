@@ -110,8 +110,8 @@ def test_select_action_on_a_raw_frame_is_graftbenchs_evaluation_action(evaluated
     load_trained(built, out_dir(evaluated, "train", cell))
     cfg = evaluated.profile.get("evaluate")
     one = dataclasses.replace(data, val=data.val[:1])
-    (online,) = evaluate(built, one, None, cfg["sampling_seed"], cfg["control_seed"], 1, dev, prec)[1]
-    (cached,) = evaluate(built, one, grids, cfg["sampling_seed"], cfg["control_seed"], 1, dev, prec)[1]
+    (online,) = evaluate(built, one, None, cfg["sampling_seed"], cfg["control_seed"], 1)[1]
+    (cached,) = evaluate(built, one, grids, cfg["sampling_seed"], cfg["control_seed"], 1)[1]
 
     policy, pre, post, _ = _load(exported[backbone], caplog)
     fetch = out_dir(evaluated, "fetch")

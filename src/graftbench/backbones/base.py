@@ -212,7 +212,14 @@ def load_base_weights(policy: nn.Module, state_dict: dict[str, torch.Tensor]) ->
 
 @dataclasses.dataclass
 class Built:
-    """A grafted policy with the lerobot processors that feed it and read its output."""
+    """A grafted policy with the lerobot processors that feed it and read its output.
+
+    The layout rule: a policy is held in `compute_dtype` (frozen weights; what it trains stays
+    fp32) and every forward of it runs under `precision`'s autocast on `device`, whatever calls it
+    (training, evaluation, `token_grid`, a zero-image grid, an exported policy's `select_action`).
+    In the bf16 layout the fp32 trained modules meet bf16 frozen ones (SmolVLA's native connector
+    reads the bf16 tower), and only autocast's matmuls accept both: a forward outside `autocast()`
+    fails there. `recipe.precision.compute_dtype` refuses a bf16 layout without bf16 autocast."""
 
     policy: nn.Module
     preprocessor: Any
@@ -220,10 +227,19 @@ class Built:
     spec: GraftSpec
     compute_dtype: str = "fp32"  # the layout its frozen weights are held in (COMPUTE_DTYPES)
     load: dict | None = None  # a released checkpoint's load report (load_base_file); None: local random weights
+    device: str = "cpu"
+    precision: str = "fp32"  # the autocast of every forward (recipe.precision.PRECISIONS)
+    settings: dict = dataclasses.field(default_factory=dict)  # the config settings the recipe fixes (recipe_settings)
 
     @property
     def vision(self) -> GraftedVision | None:
         return getattr(self.policy.adapter.vision_owner(self.policy), "grafted_vision", None)
+
+    def autocast(self):
+        """The context every forward of this policy runs in (the layout rule above)."""
+        from ..recipe.precision import autocast
+
+        return autocast(torch.device(self.device).type, self.precision)
 
     def token_grid(self) -> str:
         """ "<tokens>x<width>" of one camera's image tokens as the language model receives them
@@ -231,10 +247,50 @@ class Built:
         cfg = self.policy.config
         side = (getattr(cfg, "resize_imgs_with_padding", None) or getattr(cfg, "image_resolution", None))[0]
         owner = self.policy.adapter.vision_owner(self.policy)
-        device = next(self.policy.parameters()).device
-        with torch.no_grad():
-            tokens = owner.embed_image(torch.zeros(1, 3, side, side, device=device))
+        with torch.no_grad(), self.autocast():
+            tokens = owner.embed_image(torch.zeros(1, 3, side, side, device=self.device))
         return f"{tokens.shape[1]}x{tokens.shape[2]}"
+
+
+# ---- settings a released config.json could carry ----------------------------------------------
+# The recipe overrides device, chunk, features and resolution on a released config; these are the
+# other settings a config.json may set that change what a cell computes or costs. Each is fixed
+# here, for a released checkpoint and a local variant alike, and recorded (base.json, the rows):
+#   compile_model           False: torch.compile wraps forward at construction, before the graft
+#                           swaps embed_image, and makes the first steps minutes long
+#   gradient_checkpointing  False (pi0.5): the paper's peaks and times are without recompute; the
+#                           gradient reaches the head through the frozen VLM either way
+# Read and recorded, not set (lerobot's own choices, which the study keeps): the flow-matching
+# decoding steps (SmolVLA num_steps, pi0.5 num_inference_steps) and SmolVLA's KV cache, which
+# evaluation's sampling depends on; lerobot's freeze flags (the graft sets requires_grad itself);
+# and the attention implementation transformers built the modules with. A config cannot choose
+# the language models' attention in either policy: SmolVLA's layers call lerobot's own eager
+# attention, and pi0.5 switches its Gemma models to eager when it samples.
+RECIPE_SETTINGS = {"compile_model": False, "gradient_checkpointing": False}
+RECORDED_SETTINGS = ("num_steps", "num_inference_steps", "use_cache", "freeze_vision_encoder", "train_expert_only")
+
+
+def fix_settings(config) -> None:
+    """Set RECIPE_SETTINGS on a policy config (those of its fields it has) before it is built."""
+    for name, value in RECIPE_SETTINGS.items():
+        if hasattr(config, name):
+            setattr(config, name, value)
+
+
+def recipe_settings(policy: nn.Module) -> dict:
+    """What RECIPE_SETTINGS and RECORDED_SETTINGS are on a built policy, and its attention
+    implementations as transformers records them, for base.json and the results rows."""
+    config = policy.config
+    out = {n: getattr(config, n) for n in (*RECIPE_SETTINGS, *RECORDED_SETTINGS) if hasattr(config, n)}
+    attention = sorted(
+        {
+            str(m.config._attn_implementation)
+            for m in policy.modules()
+            if getattr(getattr(m, "config", None), "_attn_implementation", None) is not None
+        }
+    )
+    out["attn_implementation"] = ",".join(attention)
+    return out
 
 
 def released_checkpoint(repo_or_dir: str):
@@ -387,6 +443,7 @@ def construct(
     A released checkpoint's base is built on the meta device and filled from the file tensor by
     tensor (load_base_file): no random initialisation, no second copy."""
     if local_config is not None:
+        fix_settings(local_config)
         policy = policy_cls(local_config, graft=spec, compute_dtype=compute_dtype)
         train_in_fp32(policy)
         return policy, local_config, None
@@ -395,6 +452,7 @@ def construct(
         setattr(config, k, v)
     if adjust is not None:
         adjust(config)
+    fix_settings(config)
     policy = policy_cls(config, graft=spec, compute_dtype=compute_dtype, empty_base=True)
     train_in_fp32(policy)  # before the load: a trained tensor is read straight into fp32, not via bf16
     report = load_base_file(policy, weights, policy_cls.adapter, dropped)

@@ -26,7 +26,7 @@ from .context import StageContext
 from .errors import GraftbenchError, Interrupted, StageFailed, StoreError
 from .progress import Discard
 from .provenance import history, iso
-from .stamp import environment_stamp, git_stamp, host_stamp, peak_rss_mb, reset_peak_rss
+from .stamp import environment_stamp, git_stamp, host_stamp, peak_gpu_mb, peak_rss_mb, reset_peak_gpu, reset_peak_rss
 from .store import Manifest, _store_error
 
 if TYPE_CHECKING:
@@ -48,6 +48,7 @@ def execute(
                 return existing
         work = ws.store.new_workdir(key)
         reset_peak_rss()
+        reset_peak_gpu()
         started, cpu0 = time.time(), time.process_time()
         print(f">> {node.label}  [{key[:12]}]", file=out, flush=True)
         ctx = stage_context(ws, node, entry, done, work / "out")
@@ -60,6 +61,8 @@ def execute(
             "cpu_s": round(time.process_time() - cpu0, 3),
             "peak_rss_mb": peak_rss_mb(),
         }
+        if (gpu := peak_gpu_mb()) is not None:
+            execution["peak_gpu_mb"] = gpu
         manifest = ws.store.publish(key, work, _manifest(ws, node, entry, ctx, execution))
         shutil.rmtree(ws.store.root / "scratch" / key, ignore_errors=True)
         print(f"<< {node.label}  done in {ended - started:.1f}s", file=out, flush=True)

@@ -139,6 +139,33 @@ def reset_peak_rss() -> None:
         pass
 
 
+def _cuda_in_use():
+    """torch.cuda when this process has initialised CUDA, else None (the engine imports no torch:
+    a stage that used the GPU has imported it already)."""
+    torch = sys.modules.get("torch")
+    cuda = getattr(torch, "cuda", None)
+    return cuda if cuda is not None and cuda.is_available() and cuda.is_initialized() else None
+
+
+def reset_peak_gpu() -> None:
+    """Start the GPU's peak-memory count afresh for the next node, after returning the cached
+    blocks the last node left (one worker runs many nodes: without this every node after a
+    pi0.5 node would report pi0.5's peak, and hold its cache)."""
+    cuda = _cuda_in_use()
+    if cuda is not None:
+        import gc
+
+        gc.collect()
+        cuda.empty_cache()
+        cuda.reset_peak_memory_stats()
+
+
+def peak_gpu_mb() -> float | None:
+    """Peak GPU memory allocated since `reset_peak_gpu` (None: this process has not used CUDA)."""
+    cuda = _cuda_in_use()
+    return None if cuda is None else round(cuda.max_memory_allocated() / 2**20, 1)
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory since `reset_peak_rss` (VmHWM), else of the whole process (getrusage)."""
     try:

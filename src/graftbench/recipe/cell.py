@@ -73,8 +73,10 @@ def build_cell(
     norm_stats: dict,
     device: str,
     compute_dtype: str = "fp32",
+    precision: str | None = None,
 ) -> Built:
-    """`compute_dtype`: the frozen weights' dtype on `device` (recipe.precision.compute_dtype)."""
+    """`compute_dtype`: the frozen weights' dtype on `device` (recipe.precision.compute_dtype);
+    `precision`: the autocast of its forwards (train.precision resolved for `device`)."""
     return build(
         cell["backbone"],
         backbone_cfg["variant"],
@@ -84,6 +86,7 @@ def build_cell(
         device,
         backbone_cfg.get("layers"),
         compute_dtype=compute_dtype,
+        precision=precision,
     )
 
 

@@ -7,7 +7,7 @@ its own generator, reset to `control_seed` at the start. Errors are computed ove
 true action dims and real (unpadded) steps, in raw action units (after the policy's
 post-processor: the primary val_mse / val_l1) and in the normalised units the policy predicts.
 Per-episode sums are kept for the paired bootstrap of the stats stage. The forward runs under the
-cell's `train.precision` (recipe.precision), as in training.
+cell's autocast (`Built.autocast`: train.precision for its device), as in training.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import torch
 
 from ..data import keys
 from .cell import CellData, collate
-from .precision import autocast
 
 
 def evaluate(
@@ -29,8 +28,6 @@ def evaluate(
     sampling_seed: int,
     control_seed: int,
     batch_size: int,
-    device: str,
-    precision: str,
     progress=lambda it, desc: it,
 ) -> tuple[dict, list[dict]]:
     """-> (metrics, one prediction record per window); `grids` as in recipe.train.fit."""
@@ -55,7 +52,7 @@ def evaluate(
         cached = vision.precomputed(grids.per_camera(frames)) if grids is not None else contextlib.nullcontext()
         policy.reset()
         torch.manual_seed(sampling_seed + b)
-        with torch.no_grad(), cached, autocast(device, precision):
+        with torch.no_grad(), cached, built.autocast():
             pred_norm = policy.predict_action_chunk(obs).float()
         dim = raw[keys.ACTION].shape[-1]
         pred_norm = pred_norm[..., :dim].cpu()

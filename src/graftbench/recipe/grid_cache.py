@@ -19,6 +19,7 @@ Layout: grid.npy (frames, cameras, C, h, w) float32, frames.npy (frame indices),
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -39,31 +40,79 @@ def cacheable(protocol_name: str) -> tuple[bool, str]:
     return True, "zero image: one constant encoder grid" if p.image_control == "zero" else "cached"
 
 
-def frame_batch(cache, frames: np.ndarray, camera: str) -> torch.Tensor:
-    """uint8 cache rows -> the backbone's image tensor in [-1, 1] (B, 3, H, W)."""
-    x = torch.from_numpy(np.asarray(cache.images[camera][frames])).permute(0, 3, 1, 2).float().div_(255)
+def frame_batch(cache, frames: np.ndarray, camera: str, device: str = "cpu") -> torch.Tensor:
+    """uint8 cache rows -> the backbone's image tensor in [-1, 1] (B, 3, H, W) on `device`. The rows
+    travel as uint8 (a quarter of the float bytes), through pinned memory to a GPU, and become
+    floats there: the same operations in the same order as on the CPU."""
+    rows = torch.from_numpy(np.asarray(cache.images[camera][frames]))
+    if torch.device(device).type == "cuda":
+        rows = rows.pin_memory()
+    x = rows.to(device, non_blocking=True).permute(0, 3, 1, 2).float().div_(255)
     return x * 2 - 1
 
 
-def compute(vision, cache, frames: np.ndarray, out: Path, batch: int = 16, progress=None) -> dict:
-    """Write the encoder grid of `vision` (a GraftedVision; its head is not used) for `frames`."""
+def to_host(grids: torch.Tensor, buffer: torch.Tensor | None):
+    """Start the one copy of a batch's grids (B, cameras, C, h, w) back to the host, into `buffer`
+    (pinned; reused every other batch) -> (host tensor, wait): `wait()` returns once the copy
+    has landed (at once on the CPU, where there is nothing to copy)."""
+    if grids.device.type != "cuda":
+        return grids.to("cpu"), lambda: None
+    if buffer is None or buffer.shape != grids.shape:
+        buffer = torch.empty(grids.shape, dtype=grids.dtype, pin_memory=True)
+    buffer.copy_(grids, non_blocking=True)
+    landed = torch.cuda.Event()
+    landed.record()
+    return buffer, landed.synchronize
+
+
+def compute(
+    vision,
+    cache,
+    frames: np.ndarray,
+    out: Path,
+    batch: int = 16,
+    progress=None,
+    device: str = "cpu",
+    autocast=contextlib.nullcontext,
+) -> dict:
+    """Write the encoder grid of `vision` (a GraftedVision; its head is not used) for `frames`, run
+    on `device` under `autocast()` (the cells' precision there: the grids a cell reads are what it
+    would compute online). Each batch is encoded per camera on the device and copied back once;
+    the host writes batch k while the device encodes batch k+1 (two pinned buffers in turn)."""
+    vision.to(device)
     cameras = list(cache.images)
     grids = None
+    buffers: list[torch.Tensor | None] = [None, None]
+    pending = None  # (first row, host tensor, wait) of the batch whose copy may be in flight
     chunks = list(range(0, len(frames), batch))
-    for start in progress(chunks, "encode") if progress else chunks:
+    for k, start in enumerate(progress(chunks, "encode") if progress else chunks):
         idx = frames[start : start + batch]
-        for ci, cam in enumerate(cameras):
-            grid = vision.grid_features(frame_batch(cache, idx, cam)).float().numpy()
-            if grids is None:
-                grids = np.lib.format.open_memmap(
-                    out / "grid.npy", mode="w+", dtype=np.float32, shape=(len(frames), len(cameras), *grid.shape[1:])
-                )
-            grids[start : start + len(idx), ci] = grid
+        with torch.no_grad(), autocast():
+            per_camera = [vision.grid_features(frame_batch(cache, idx, cam, device)).float() for cam in cameras]
+        host, wait = to_host(torch.stack(per_camera, dim=1), buffers[k % 2])
+        buffers[k % 2] = host
+        if pending is not None:
+            grids = _write(grids, out, len(frames), *pending)
+        pending = (start, host, wait)
+    if pending is not None:
+        grids = _write(grids, out, len(frames), *pending)
     grids.flush()
     np.save(out / "frames.npy", frames.astype(np.int64))
     meta = {"cameras": cameras, "grid_shape": list(grids.shape[2:]), "frames": int(len(frames))}
     (out / "grid.json").write_text(json.dumps(meta, indent=1))
     return meta
+
+
+def _write(grids, out: Path, n_frames: int, start: int, host: torch.Tensor, wait):
+    """Write one batch's grids at row `start` of grid.npy (created at the first batch)."""
+    wait()
+    block = host.numpy()
+    if grids is None:
+        grids = np.lib.format.open_memmap(
+            out / "grid.npy", mode="w+", dtype=np.float32, shape=(n_frames, *block.shape[1:])
+        )
+    grids[start : start + len(block)] = block
+    return grids
 
 
 class GridCache:
@@ -85,11 +134,12 @@ class GridCache:
 class ConstantGrid:
     """Zero-image control: the encoder sees the same all-zero image every time, so its grid is one constant."""
 
-    def __init__(self, vision, image_size: int, cameras: int):
-        where = next(vision.parameters()).device
-        self.grid = vision.grid_features(
-            torch.zeros(1, 3, image_size, image_size, device=where)
-        ).float()  # zeroed by the control
+    def __init__(self, built, image_size: int, cameras: int):
+        """`built`: the cell (backbones.base.Built); its encoder runs under the cell's autocast, as
+        it would online."""
+        with torch.no_grad(), built.autocast():
+            zeros = torch.zeros(1, 3, image_size, image_size, device=built.device)  # zeroed by the control anyway
+            self.grid = built.vision.grid_features(zeros).float()
         self.cameras = cameras
 
     def per_camera(self, frames) -> list[torch.Tensor]:

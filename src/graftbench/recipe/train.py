@@ -51,11 +51,17 @@ def trainable_state(policy) -> dict[str, torch.Tensor]:
 
 
 def peak_memory_mb(device: str) -> dict:
-    """Peak resident memory of this process, and of the GPU when on CUDA (for `ctx.note`)."""
+    """Peak resident memory of this process, and of the GPU when on CUDA (for `ctx.note`): both
+    since this node started (the engine resets them per node: engine.stamp.reset_peaks)."""
     out = {"peak_rss_mb": peak_rss_mb()}
     if device == "cuda":
         out["gpu_peak_mb"] = round(torch.cuda.max_memory_allocated() / 2**20, 1)
     return out
+
+
+def _synchronize(device: str) -> None:
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize()
 
 
 def cell_steps(train_cfg: dict, protocol: str) -> int:
@@ -110,6 +116,14 @@ class Fitted:
     losses: list[float]  # mean loss of each optimizer step
     resumed_from: int  # the step a checkpoint was restored at (0: from scratch)
     wall_s: float  # this process's training time
+    first_step_s: float = 0.0  # of which the first step (warm-up, allocation)
+    steps_run: int = 0  # optimizer steps this process ran
+
+    def s_per_step(self) -> float | None:
+        """Seconds per optimizer step after the first (None: fewer than two steps ran)."""
+        if self.steps_run < 2:
+            return None
+        return round((self.wall_s - self.first_step_s) / (self.steps_run - 1), 4)
 
 
 def fit(
@@ -136,14 +150,57 @@ def fit(
     start, losses = ckpt.restore(policy, opt, scaler) if ckpt else (0, [])
     if start:
         log(f"resuming at step {start}/{recipe.steps} from {ckpt.latest().name}")
-    micro, accum = recipe.micro, recipe.accumulation
     policy.train()
+    feed = _micro_batches(preprocessor, windows, recipe, start, vision, grids)
+    upcoming = next(feed, None)
+    unread: list[torch.Tensor] = []  # step losses still on the device: read in one copy (_read_losses)
     t0 = time.perf_counter()
+    first_step_s = 0.0
     for step in progress(range(start, recipe.steps), "train"):
-        picks = [int(i) for i in batch_indices(recipe.seed, len(windows), step, micro * accum)]
         opt.zero_grad(set_to_none=True)
-        step_loss = 0.0
-        for m in range(accum):
+        # float64 on the device, summed in the order Python summed loss.item() / accum: the same bits
+        step_loss = torch.zeros((), dtype=torch.float64, device=device)
+        for _ in range(recipe.accumulation):
+            batch, cached = upcoming
+            with cached, autocast(device, recipe.precision):
+                loss, _ = policy.forward(batch)
+            scaler.scale(loss / recipe.accumulation).backward()
+            upcoming = next(feed, None)  # the host prepares the next micro-batch while the device runs this one
+            step_loss += loss.detach().double() / recipe.accumulation
+        scaler.step(opt)
+        scaler.update()
+        if step == start:  # one sync per run: the first step (warm-up, allocation) timed apart
+            _synchronize(device)
+            first_step_s = time.perf_counter() - t0
+        unread.append(step_loss)
+        if len(unread) >= LOSS_READ_EVERY:
+            _read_losses(unread, losses)
+        if ckpt and ((step + 1) % recipe.checkpoint_every == 0 or step + 1 == recipe.steps):
+            _read_losses(unread, losses)
+            ckpt.save(step + 1, policy, opt, scaler, losses)
+    _read_losses(unread, losses)
+    _synchronize(device)
+    return Fitted(losses, start, round(time.perf_counter() - t0, 3), round(first_step_s, 3), recipe.steps - start)
+
+
+LOSS_READ_EVERY = 50  # optimizer steps between two reads of the step losses (one host sync each)
+
+
+def _read_losses(unread: list[torch.Tensor], losses: list[float]) -> None:
+    """Move the step losses still on the device to `losses`, in one copy, and empty `unread`."""
+    if unread:
+        losses.extend(torch.stack(unread).tolist())
+        unread.clear()
+
+
+def _micro_batches(preprocessor, windows, recipe: Recipe, start: int, vision, grids):
+    """(processed batch, encoder-grid context) of every micro-batch from optimizer step `start` on,
+    in training order: the windows `batch_indices` draws, collated and run through the policy's
+    preprocessor (which moves them to the device), with the cached encoder grids they need."""
+    micro = recipe.micro
+    for step in range(start, recipe.steps):
+        picks = [int(i) for i in batch_indices(recipe.seed, len(windows), step, micro * recipe.accumulation)]
+        for m in range(recipe.accumulation):
             part = picks[m * micro : (m + 1) * micro]
             batch = preprocessor(collate([windows[i] for i in part]))
             cached = (
@@ -151,16 +208,7 @@ def fit(
                 if grids is not None
                 else contextlib.nullcontext()
             )
-            with cached, autocast(device, recipe.precision):
-                loss, _ = policy.forward(batch)
-            scaler.scale(loss / accum).backward()
-            step_loss += loss.item() / accum
-        scaler.step(opt)
-        scaler.update()
-        losses.append(step_loss)
-        if ckpt and ((step + 1) % recipe.checkpoint_every == 0 or step + 1 == recipe.steps):
-            ckpt.save(step + 1, policy, opt, scaler, losses)
-    return Fitted(losses, start, round(time.perf_counter() - t0, 3))
+            yield batch, cached
 
 
 class Checkpointer:
@@ -300,5 +348,12 @@ def fit_node(ctx, built, data, recipe: Recipe, device: str, **kwargs) -> Fitted:
         log=ctx.log,
         **kwargs,
     )
-    ctx.note(wall_s=fitted.wall_s, resumed_from=fitted.resumed_from, device=device, **peak_memory_mb(device))
+    ctx.note(
+        wall_s=fitted.wall_s,
+        first_step_s=fitted.first_step_s,
+        s_per_step=fitted.s_per_step(),
+        resumed_from=fitted.resumed_from,
+        device=device,
+        **peak_memory_mb(device),
+    )
     return fitted

@@ -52,9 +52,15 @@ class GraftbenchConfig(PreTrainedConfig):
     chunk_size: int = 50  # actions predicted per call (the study's window length)
     n_action_steps: int = 50  # of those, how many select_action plays before predicting again
     lr: float = 1e-4
+    # the layout it runs in (graftbench.backbones.base.Built): fp32 by default, which runs on any
+    # device; the study's CUDA layout is compute_dtype=bf16 with precision=bf16 (bf16 autocast)
+    compute_dtype: str = "fp32"  # the frozen weights' dtype: fp32 or bf16
+    precision: str = "fp32"  # the autocast of every forward: fp32, bf16 or fp16
 
     def __post_init__(self):
         super().__post_init__()
+        if self.compute_dtype == "bf16" and self.precision != "bf16":
+            raise ValueError(f"compute_dtype bf16 needs precision bf16 (bf16 autocast), not {self.precision!r}")
         if not 1 <= self.n_action_steps <= self.chunk_size:
             raise ValueError(f"n_action_steps {self.n_action_steps} must be in 1..chunk_size ({self.chunk_size})")
 

@@ -67,8 +67,17 @@ class GraftbenchPolicy(PreTrainedPolicy):
         )
         with _pinned(config):
             built = build(
-                config.backbone, config.variant, spec, features, norm_stats, config.device or "cpu", config.layers
+                config.backbone,
+                config.variant,
+                spec,
+                features,
+                norm_stats,
+                config.device or "cpu",
+                config.layers,
+                compute_dtype=config.compute_dtype,
+                precision=config.precision,
             )
+        self.autocast = built.autocast  # every forward below runs in the cell's layout
         self.model = built.policy
         self.model.config.n_action_steps = config.n_action_steps
         self.model.reset()  # its action queue is sized by n_action_steps
@@ -119,13 +128,16 @@ class GraftbenchPolicy(PreTrainedPolicy):
         self.model.reset()
 
     def forward(self, batch: dict[str, Tensor]):
-        return self.model.forward(batch)
+        with self.autocast():
+            return self.model.forward(batch)
 
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        return self.model.predict_action_chunk(batch, **kwargs)
+        with self.autocast():
+            return self.model.predict_action_chunk(batch, **kwargs)
 
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        return self.model.select_action(batch, **kwargs)
+        with self.autocast():
+            return self.model.select_action(batch, **kwargs)
 
 
 def _source(config: GraftbenchConfig, part: str) -> str | None:
