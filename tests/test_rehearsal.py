@@ -234,36 +234,128 @@ def test_ci_slice_real_size_smolvla_p1_through_the_offline_hub_cache(tmp_path):
     )
 
 
-# ---- the released dtypes and sizes -----------------------------------------------------------
-def test_stand_in_checkpoints_have_the_released_dtypes_and_sizes():
-    """From the writers' own layout (the policies on the meta device: no memory, nothing written):
-    pi0.5 all F32 at the release's 3,616,757,520 values (~14.5 GB); SmolVLA mostly BF16 (VLM and
-    expert) with SmolVLA's own projections F32, ~903 MB against the release's ~907 MB."""
+# ---- the released layouts and sizes ---------------------------------------------------------
+# public file metadata of the released model.safetensors files
+PI05_RELEASED = {"bytes": 14_467_165_872, "tensors": 812}
+SMOLVLA_RELEASED = {"bytes": 906_712_520}
+
+
+def _file_size(entries, metadata) -> int:
+    """The size of the safetensors file of a layout: the 8-byte length, the compact JSON header
+    padded to 8 bytes, the data (what `safetensors_stream.write` writes; the test below checks)."""
     import torch
+
+    from graftbench import safetensors_stream
+
+    header = {"__metadata__": dict(sorted(metadata.items()))} if metadata else {}
+    offset = 0
+    for name, dtype, shape in safetensors_stream.file_order(entries):
+        size = torch.Size(shape).numel() * torch.empty((), dtype=dtype).element_size()
+        span = [offset, offset + size]
+        header[name] = {"dtype": safetensors_stream.NAME[dtype], "shape": list(shape), "data_offsets": span}
+        offset += size
+    text = len(json.dumps(header, separators=(",", ":"), ensure_ascii=False).encode())
+    return 8 + text + (-text % 8) + offset
+
+
+def _values(entries) -> dict:
+    import torch
+
+    out: dict = {}
+    for _, dtype, shape in entries:
+        out[dtype] = out.get(dtype, 0) + torch.Size(shape).numel()
+    return out
+
+
+def _meta_pi05(tiny: bool = False):
     from lerobot.policies.pi05 import PI05Config, PI05Policy
+
+    if not tiny:
+        return standins._empty(PI05Policy, PI05Config(dtype="float32", **standins._released_features(32, 32, 3, 224)))
+    from graftbench.backbones.pi05 import tiny_pi05
+
+    with tiny_pi05():
+        variants = {"paligemma_variant": "tiny_vlm", "action_expert_variant": "tiny_expert"}
+        config = PI05Config(dtype="float32", **variants, **standins._released_features(8, 7, 2, 224))
+        return standins._empty(PI05Policy, config)
+
+
+def _meta_smolvla_real():
     from lerobot.policies.smolvla import SmolVLAConfig, SmolVLAPolicy
 
     from graftbench.backbones.smolvla.configuration import vlm_dir
 
-    def sizes(entries):
-        values = {}
-        for _, dtype, shape in entries:
-            values[dtype] = values.get(dtype, 0) + torch.Size(shape).numel()
-        return values, sum(n * torch.empty((), dtype=d).element_size() for d, n in values.items())
-
-    pi05 = standins._empty(PI05Policy, PI05Config(dtype="float32", **standins._released_features(32, 32, 3, 224)))
-    entries, _ = standins.checkpoint_layout(pi05, lambda name: torch.float32, {standins.PI05_TIED_EMBEDDING})
-    values, size = sizes(entries)
-    assert values == {torch.float32: 3_616_757_520} and round(size / 1e9, 1) == 14.5
-    assert "model.paligemma_with_expert.paligemma.lm_head.weight" in {e[0] for e in entries}
-
     config = SmolVLAConfig(
         vlm_model_name=str(vlm_dir("real500m")), load_vlm_weights=False, **standins._released_features(6, 6, 3, 256)
     )
-    entries, _ = standins.checkpoint_layout(standins._empty(SmolVLAPolicy, config), standins.smolvla_dtype)
-    values, size = sizes(entries)
-    assert values == {torch.bfloat16: 448_411_024, torch.float32: 1_635_152}
-    assert abs(size / 907e6 - 1) < 0.01, size
-    assert {n for n, d, _ in entries if d == torch.float32} == {
+    return standins._empty(SmolVLAPolicy, config)
+
+
+def test_a_layouts_size_is_the_size_the_stand_in_writer_writes(tmp_path):
+    """`_file_size` of the layouts (the release checks below) against the files the writers write
+    for the tiny policies: SmolVLA's mix of dtypes, pi0.5's layout with its tie in the metadata."""
+    from tests.backbones.test_loading import _meta_smolvla
+
+    (tmp_path / "smolvla").mkdir()
+    standins._save_policy(_meta_smolvla(), tmp_path / "smolvla", [], standins.smolvla_dtype)
+    written = (tmp_path / "smolvla" / "model.safetensors").stat().st_size
+    assert _file_size(*standins.checkpoint_layout(_meta_smolvla(), standins.smolvla_dtype)) == written
+    (tmp_path / "pi05").mkdir()
+    standins.save_pi05(_meta_pi05(tiny=True), tmp_path / "pi05")
+    entries, metadata = standins.pi05_layout(_meta_pi05(tiny=True))
+    assert metadata == {standins.PI05_TIE[1]: standins.PI05_TIE[0]}
+    assert _file_size(entries, metadata) == (tmp_path / "pi05" / "model.safetensors").stat().st_size
+
+
+def test_the_pi05_stand_in_has_the_released_layout_and_size():
+    """From the writer's own layout (the policy on the meta device: nothing drawn or written): 812
+    tensors, all F32, 3,616,757,520 values, header and data the release's 14,467,165,872 bytes.
+    openpi's names with the tie in the metadata is the one reading that fits: lerobot's names (the
+    former stand-in) are 4,728 bytes over, the embedding stored instead of the head 24 bytes over,
+    the tie left out of the metadata 144 bytes under. Every key maps onto the policy (the strict
+    load's key check, at the real size)."""
+    import torch
+
+    from graftbench.backbones.pi05.modeling import EMBEDDING, HEAD, _remap_keys
+
+    policy = _meta_pi05()
+    entries, metadata = standins.pi05_layout(policy)
+    assert len(entries) == PI05_RELEASED["tensors"] and _values(entries) == {torch.float32: 3_616_757_520}
+    assert _file_size(entries, metadata) == PI05_RELEASED["bytes"]
+    names = {n for n, _, _ in entries}
+    assert not [n for n in names if n.startswith("model.")] and standins.PI05_TIE[1] not in names
+    mapping = _remap_keys(policy, sorted(names))
+    assert set(mapping) == set(policy.state_dict()) and mapping[EMBEDDING] == mapping[HEAD] == standins.PI05_TIE[0]
+    float32 = lambda name: torch.float32  # noqa: E731
+    head, embedding = standins.PI05_TIE
+    others = {
+        "lerobot's names": standins.checkpoint_layout(policy, float32, omit={EMBEDDING}),
+        "the embedding stored": (standins.checkpoint_layout(policy.model, float32, omit={head})[0], {head: embedding}),
+        "no tie in the metadata": standins.checkpoint_layout(policy.model, float32, omit={embedding}),
+    }
+    over = {why: _file_size(*layout) - PI05_RELEASED["bytes"] for why, layout in others.items()}
+    assert over == {"lerobot's names": 4_728, "the embedding stored": 24, "no tie in the metadata": -144}
+
+
+def test_the_smolvla_stand_in_has_the_released_dtypes_and_size():
+    """From the writer's own layout at the real size: the VLM and expert BF16 but the expert's 16
+    cross-attention k/v projections ([320, 320], lerobot re-creates them in fp32 after the bf16
+    load), those and SmolVLA's own projections F32: the release's 906,712,520 bytes; and the
+    stand-in's dtypes are what hold_in's bf16 layout holds, tensor by tensor."""
+    import torch
+
+    from graftbench.backbones.smolvla.modeling import hold_in
+
+    policy = _meta_smolvla_real()
+    entries, metadata = standins.checkpoint_layout(policy, standins.smolvla_dtype)
+    assert _values(entries) == {torch.bfloat16: 446_772_624, torch.float32: 3_273_552}
+    assert _file_size(entries, metadata) == SMOLVLA_RELEASED["bytes"]
+    cross_kv = {
+        f"model.vlm_with_expert.lm_expert.layers.{i}.self_attn.{p}_proj.weight" for i in range(1, 16, 2) for p in "kv"
+    }
+    assert {n for n, d, _ in entries if d == torch.float32} == cross_kv | {
         n for n, _, _ in entries if not n.startswith("model.vlm_with_expert.")
     }
+    assert {s for n, _, s in entries if n in cross_kv} == {(320, 320)}
+    hold_in(policy, "bf16")
+    assert {n: t.dtype for n, t in policy.state_dict(keep_vars=True).items()} == {n: d for n, d, _ in entries}

@@ -23,15 +23,17 @@ snapshot files being relative symlinks into blobs/):
   lerobot/smolvla_base
       `SmolVLAPolicy` at the real size (SmolVLM2-500M shapes, 16 VLM layers, expert), random
       weights, lerobot's config.json and the policy's pre/post-processor files; model.safetensors
-      in the release's dtypes (about 907 MB, mostly bf16): the VLM and the expert bf16, SmolVLA's
-      own projections fp32 (`smolvla_dtype`), 903 MB.
+      in the release's dtypes, at its size (906,712,520 bytes): the VLM and the expert bf16 but
+      the expert's cross-attention k/v projections, those and SmolVLA's own projections fp32
+      (`smolvla_dtype`).
   google/paligemma-3b-pt-224
       the tokenizer pi0.5's processor loads (a generated BPE tokenizer; the real one is gated).
   lerobot/pi05_base
       `PI05Policy` at the real size (PaliGemma gemma_2b + gemma_300m expert, SigLIP-so400m tower),
-      random weights, config.json and processor files; model.safetensors as released: every tensor
-      float32, 3,616,757,520 values (the Gemma embedding stored once, as its tied output head),
-      14.5 GB.
+      random weights, config.json and processor files; model.safetensors laid out as released, at
+      its size (14,467,165,872 bytes, 812 tensors): openpi's `PI0Pytorch` names (no `model.`
+      prefix), every tensor float32, 3,616,757,520 values, the tied Gemma embedding stored once,
+      as the output head, and named in the header's metadata (`PI05_TIE`).
   timm/<weights id> for the four candidate encoders
       each timm architecture with random weights, written by timm's own `save_for_hf`
       (config.json, model.safetensors), under the repository `hf_hub_id` timm names.
@@ -60,6 +62,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -71,7 +74,7 @@ from .engine.errors import GraftbenchError
 from .hub import STANDINS_RECORD as RECORD
 from .lock import is_standin, standin_commit  # noqa: F401  (a stand-in's commit: lock.py)
 
-RECIPE_VERSION = 3  # bump when a writer below changes what it writes
+RECIPE_VERSION = 4  # bump when a writer below changes what it writes
 
 SPATIAL = "lerobot/libero_spatial_image"
 OBJECT = "lerobot/libero_object_image"
@@ -325,40 +328,68 @@ def _write_smolvla(out: Path) -> None:
     _save_policy(policy, out, make_smolvla_pre_post_processors(policy.config, dataset_stats=None), smolvla_dtype)
 
 
+# the k/v projections of an expert layer that cross-attends to the VLM: with the released config's
+# attention_mode "cross_attn" and self_attn_every_n_layers 2 (SmolVLAConfig's defaults), every odd layer
+_EXPERT_CROSS_KV = re.compile(r"model\.vlm_with_expert\.lm_expert\.layers\.(\d*[13579])\.self_attn\.[kv]_proj\.")
+
+
 def smolvla_dtype(name: str):
-    """The dtype `lerobot/smolvla_base` stores a tensor in (about 907 MB, mostly bf16, public file
-    metadata): bf16 for the VLM and the expert, fp32 for SmolVLA's own projections. This is what
-    lerobot's SmolVLA holds once it has loaded the VLM (`torch_dtype="bfloat16"`, and the expert is
-    built from the VLM's text config, whose dtype transformers sets to bf16), so what a SmolVLA
-    trained and saved by lerobot stores: 448.4M bf16 + 1.6M fp32 values, 903 MB."""
+    """The dtype `lerobot/smolvla_base` stores a tensor in (906,712,520 bytes, mostly bf16: public
+    file metadata): what lerobot's SmolVLA holds once it has loaded the VLM (backbones.smolvla.
+    modeling.hold_in, "bf16"), so what a SmolVLA trained and saved by lerobot stores. bf16 for the
+    VLM (loaded with `torch_dtype="bfloat16"`) and the expert (built from the VLM's text config,
+    whose dtype transformers then sets to bf16), but fp32 for the k/v projections of the expert's
+    cross-attention layers, which lerobot re-creates as plain nn.Linear after that, and for
+    SmolVLA's own projections: 446.8M bf16 + 3.3M fp32 values."""
     import torch
 
-    return (
-        torch.bfloat16
-        if name.startswith(("model.vlm_with_expert.vlm.", "model.vlm_with_expert.lm_expert."))
-        else torch.float32
-    )
+    vlm_or_expert = name.startswith(("model.vlm_with_expert.vlm.", "model.vlm_with_expert.lm_expert."))
+    return torch.bfloat16 if vlm_or_expert and not _EXPERT_CROSS_KV.match(name) else torch.float32
 
 
-# lerobot's PI05Policy.from_pretrained fills the Gemma input embedding from the output head (= backbones.pi05.modeling.EMBEDDING)
-# (`_fix_pytorch_state_dict_keys`: a released checkpoint stores the tied matrix once, as lm_head)
-PI05_TIED_EMBEDDING = "model.paligemma_with_expert.paligemma.model.language_model.embed_tokens.weight"
+# Gemma's tied input embedding and output head under openpi's names (PI0Pytorch's own: lerobot's
+# backbones.pi05.modeling.HEAD / EMBEDDING less the policy's "model." prefix). openpi ties them, so
+# safetensors' save_model stored the matrix once, under the first name in sorted order (the head),
+# and named the other in the metadata; lerobot's PI05Policy builds them apart (and fills the
+# embedding from the head at load: `_fix_pytorch_state_dict_keys`)
+PI05_TIE = (
+    "paligemma_with_expert.paligemma.lm_head.weight",
+    "paligemma_with_expert.paligemma.model.language_model.embed_tokens.weight",
+)
 
 
 def _write_pi05(out: Path) -> None:
     """Needs PALIGEMMA in the cache this process reads: pi0.5's processor loads it by hub id.
-    Stored as `lerobot/pi05_base` is (public file metadata): every tensor float32, 3,616,757,520
-    values, 14.5 GB. That count is lerobot's PI05Policy (4,143,404,816 parameters) less the
-    257,152 x 2,048 input embedding, which the release stores once, as `lm_head`
-    (PI05_TIED_EMBEDDING). Built on the meta device and drawn tensor by tensor, so the writer's
-    peak is its largest tensor (that head, 2.1 GB), not the model."""
-    import torch
+    Built on the meta device and drawn tensor by tensor, so the writer's peak is its largest
+    tensor (the head, 2.1 GB), not the model; laid out by `save_pi05`."""
     from lerobot.policies.pi05 import PI05Config, PI05Policy, make_pi05_pre_post_processors
 
     config = PI05Config(dtype="float32", **_released_features(32, 32, 3, 224))
     processors = make_pi05_pre_post_processors(config, dataset_stats=None)  # first: it fails fast
-    policy = _empty(PI05Policy, config)
-    _save_policy(policy, out, processors, lambda name: torch.float32, omit={PI05_TIED_EMBEDDING})
+    save_pi05(_empty(PI05Policy, config), out, processors)
+
+
+def save_pi05(policy, out: Path, processors=()) -> None:
+    """A PI05Policy saved as `lerobot/pi05_base` is laid out (public file metadata: 812 tensors,
+    all F32, 14,467,165,872 bytes): openpi's checkpoint converted to PyTorch, i.e. safetensors'
+    `save_model` of `policy.model` (PI0Pytorch; no "model." prefix) with its embedding tied to the
+    head (`PI05_TIE`). Of the layouts a release could have, only this one has the release's header
+    size: lerobot's own names make it 4,728 bytes longer, the embedding stored instead of the head
+    24 bytes longer, the tie left out of the metadata 144 bytes shorter (tests/test_rehearsal.py). That
+    is lerobot's PI05Policy (4,143,404,816 parameters) less the 257,152 x 2,048 embedding:
+    3,616,757,520 values."""
+    _save_policy(policy, out, processors, _float32, saved=policy.model, tied=[PI05_TIE])
+
+
+def pi05_layout(policy):
+    """The entries and metadata `save_pi05` writes for `policy` (checkpoint_layout)."""
+    return checkpoint_layout(policy.model, _float32, tied=[PI05_TIE])
+
+
+def _float32(name: str):
+    import torch
+
+    return torch.float32
 
 
 def _empty(policy_cls, config):
@@ -390,30 +421,43 @@ def _released_features(state: int, action: int, cameras: int, side: int) -> dict
     return {"input_features": inputs, "output_features": {"action": PolicyFeature(FeatureType.ACTION, (action,))}}
 
 
-def _save_policy(policy, out: Path, processors, stored_dtype, omit=frozenset()) -> None:
+def _save_policy(policy, out: Path, processors, stored_dtype, omit=frozenset(), saved=None, tied=()) -> None:
     """What lerobot's `save_pretrained` writes (config.json, model.safetensors) and the processor
     files, the weights streamed tensor by tensor (safetensors_stream) with each tensor drawn only
-    when it is written (`_Draw`), laid out by `checkpoint_layout`."""
+    when it is written (`_Draw`), laid out by `checkpoint_layout` of `saved` (the module whose
+    state dict the file holds: the policy, as lerobot saves it, unless given)."""
     from . import safetensors_stream
 
+    saved = policy if saved is None else saved
     policy.config._save_pretrained(out)
     for proc in processors:
         proc.save_pretrained(out)
-    entries, metadata = checkpoint_layout(policy, stored_dtype, omit)
-    draw = _Draw(policy, WEIGHT_SEED)
+    entries, metadata = checkpoint_layout(saved, stored_dtype, omit, tied)
+    draw = _Draw(saved, WEIGHT_SEED)
     dtypes = {name: dtype for name, dtype, _ in entries}
     safetensors_stream.write(out / "model.safetensors", entries, lambda name: draw(name).to(dtypes[name]), metadata)
 
 
-def checkpoint_layout(policy, stored_dtype, omit=frozenset()):
-    """The safetensors entries (name, dtype, shape) and metadata a policy's checkpoint has: every
-    state-dict tensor but those in `omit`, each in `stored_dtype(name)`; tied weights once, under
-    the name safetensors' `save_model` keeps (the first in sorted order), the others named in the
-    metadata as it names them. Reads shapes only: the policy may be on the meta device."""
-    tensors = {k: v for k, v in policy.state_dict(keep_vars=True).items() if k not in omit}
+def checkpoint_layout(module, stored_dtype, omit=frozenset(), tied=()):
+    """The safetensors entries (name, dtype, shape) and metadata of `module`'s checkpoint as
+    safetensors' `save_model` writes it: every state-dict tensor but those in `omit`, each in
+    `stored_dtype(name)`; tensors that are one (the same tensor under several names, or a group of
+    names in `tied`: what the saving model held as one where this one holds several of a shape)
+    stored once, under the first name in sorted order, the others named in the metadata as
+    save_model names them ({other: kept}). Reads shapes only: the module may be on the meta device."""
+    tensors = {k: v for k, v in module.state_dict(keep_vars=True).items() if k not in omit}
+    one_of = {name: id(tensor) for name, tensor in tensors.items()}
+    for group in tied:
+        ids = {one_of[n] for n in group if n in tensors}
+        shapes = {tuple(tensors[n].shape) for n in group if n in tensors}
+        if len(shapes) > 1:
+            raise ValueError(f"tied tensors {sorted(group)} differ in shape: {sorted(shapes)}")
+        for name, i in one_of.items():
+            if i in ids:
+                one_of[name] = min(ids)
     names_of: dict[int, list[str]] = {}
-    for name, tensor in tensors.items():
-        names_of.setdefault(id(tensor), []).append(name)
+    for name, i in one_of.items():
+        names_of.setdefault(i, []).append(name)
     kept = {min(names): sorted(names) for names in names_of.values()}
     metadata = {other: keep for keep, names in kept.items() for other in names if other != keep}
     entries = [(name, stored_dtype(name), tuple(tensors[name].shape)) for name in sorted(kept)]

@@ -39,14 +39,23 @@ ADAPTER = Adapter(
 
 
 def hold_in(policy: nn.Module, compute_dtype: str) -> None:
-    """SmolVLA's layout in `compute_dtype`: "bf16" is what lerobot holds when it loads the VLM
-    (SmolVLMWithExpertModel: `from_pretrained(..., torch_dtype="bfloat16")`, and the expert built
-    from the VLM's text config, whose dtype transformers then sets to bf16): the VLM and the expert
-    in bf16, SmolVLA's own projections (state, action, time) in fp32. "fp32": everything fp32."""
+    """SmolVLA's layout in `compute_dtype`. "bf16" is what lerobot holds once it has loaded the VLM
+    (SmolVLMWithExpertModel), and what `lerobot/smolvla_base` stores: the VLM bf16
+    (`from_pretrained(..., torch_dtype="bfloat16")`) and the expert bf16 (built from the VLM's text
+    config, whose dtype transformers then sets to bf16), except the k/v projections of the expert's
+    cross-attention layers (every layer but each `self_attn_every_n_layers`-th, with a "cross"
+    attention mode), which lerobot re-creates as plain nn.Linear after that, in torch's default
+    fp32; SmolVLA's own projections (state, action, time) fp32. "fp32": everything fp32."""
     vlm_with_expert = policy.model.vlm_with_expert
     dtype = torch.bfloat16 if compute_dtype == "bf16" else torch.float32
     vlm_with_expert.vlm.to(dtype)
     vlm_with_expert.lm_expert.to(dtype)
+    if "cross" in vlm_with_expert.attention_mode:
+        every = vlm_with_expert.self_attn_every_n_layers
+        for index, layer in enumerate(vlm_with_expert.lm_expert.layers):
+            if not (every > 0 and index % every == 0):
+                layer.self_attn.k_proj.float()
+                layer.self_attn.v_proj.float()
 
 
 class GraftedSmolVLAPolicy(GraftedPolicyMixin, SmolVLAPolicy):
