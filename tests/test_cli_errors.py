@@ -100,7 +100,7 @@ ROW = json.loads(
     """{"backbone": "smolvla", "suite": "spatial", "encoder": "siglip_base", "seed": 42, "protocol": "P1",
     "val_mse": 0.07, "val_l1": 0.2, "val_mse_norm": 0.5, "val_l1_norm": 0.6, "n_windows": 10, "n_values": 70,
     "per_episode": {"3": {"sse": 0.7, "sae": 2.0, "n": 70}}, "trainable_params": 1000, "token_grid": null,
-    "steps": 4, "compute_dtype": "fp32", "pretrained_tag": null, "hf_hub_id": null, "encoder_pretrained": false, "cache_key": "ab12",
+    "steps": 4, "compute_dtype": "fp32", "backbone_settings": {"compile_model": false}, "pretrained_tag": null, "hf_hub_id": null, "encoder_pretrained": false, "cache_key": "ab12",
     "commit": null, "describe": null, "dirty": null, "freeze_digest": "cd34", "exploratory": false,
     "profile": "smoke", "settings": {}, "environment": {}, "environment_digest": "ef56", "notes": {}}"""
 )
