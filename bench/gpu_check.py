@@ -100,7 +100,9 @@ def doctor_first(work: Path) -> bool:
         free = doctor.free_bytes(work)
         ok = free >= stand_ins
         detail = f"{work}: {doctor.fmt_gb(free)} free; the stand-ins take up to {doctor.fmt_gb(stand_ins)}"
-        checks.append(doctor.Check("disk", "ok" if ok else "fail", detail, "" if ok else "give --work DIR on a disk with room"))
+        checks.append(
+            doctor.Check("disk", "ok" if ok else "fail", detail, "" if ok else "give --work DIR on a disk with room")
+        )
     for check in checks:
         print(f"doctor: {check.line()}", flush=True)
     failed = [c for c in checks if c.failed]
@@ -154,7 +156,9 @@ def _common(base: dict, name: str, self_test: bool) -> dict:
         prof[block]["threads"] = threads
     prof["matrix"]["bases"] = [{"backbone": ["smolvla", "pi05"], "suite": "spatial"}]
     prof["matrix"]["features"] = [{"encoder": ENCODER[self_test], "suite": "spatial"}]
-    prof.setdefault("freeze_overrides", {})["steps"] = "bench/gpu_check.py: a check of the GPU path, not a run of the study"
+    prof.setdefault("freeze_overrides", {})["steps"] = (
+        "bench/gpu_check.py: a check of the GPU path, not a run of the study"
+    )
     prof["executor"] = {"require_cuda": not self_test, "local": {"workers": 1}}
     return prof
 
@@ -172,13 +176,37 @@ def sweep_profile(base: dict, self_test: bool) -> dict:
     if self_test:
         prof["matrix"]["runs"] = [
             {"protocol": ["P1", "P2"], "backbone": ["smolvla", "pi05"], "suite": "spatial", "encoder": enc, "seed": 42},
-            {"protocol": "native", "backbone": ["smolvla", "pi05"], "suite": "spatial", "encoder": "native", "seed": 42},
+            {
+                "protocol": "native",
+                "backbone": ["smolvla", "pi05"],
+                "suite": "spatial",
+                "encoder": "native",
+                "seed": 42,
+            },
         ]
         return prof
     prof["matrix"]["runs"] = [
-        {"protocol": ["P1", "zero_image", "shuffled_image", "P2"], "backbone": ["smolvla", "pi05"], "suite": "spatial", "encoder": enc, "seed": 42},
-        {"protocol": ["native", "native_through_interface"], "backbone": ["smolvla", "pi05"], "suite": "spatial", "encoder": "native", "seed": 42},
-        {"protocol": ["avgpool_ablation", "attnpool", "perceiver"], "backbone": "smolvla", "suite": "spatial", "encoder": enc, "seed": 42},
+        {
+            "protocol": ["P1", "zero_image", "shuffled_image", "P2"],
+            "backbone": ["smolvla", "pi05"],
+            "suite": "spatial",
+            "encoder": enc,
+            "seed": 42,
+        },
+        {
+            "protocol": ["native", "native_through_interface"],
+            "backbone": ["smolvla", "pi05"],
+            "suite": "spatial",
+            "encoder": "native",
+            "seed": 42,
+        },
+        {
+            "protocol": ["avgpool_ablation", "attnpool", "perceiver"],
+            "backbone": "smolvla",
+            "suite": "spatial",
+            "encoder": enc,
+            "seed": 42,
+        },
     ]
     return prof
 
@@ -190,7 +218,13 @@ def timing_profile(base: dict, self_test: bool, steps: int) -> dict:
     prof["train"].update(steps=1 + steps, steps_by_protocol={})
     protocols = ["P1"] if self_test else ["P1", "P2"]
     prof["matrix"]["runs"] = [
-        {"protocol": protocols, "backbone": ["smolvla", "pi05"], "suite": "spatial", "encoder": ENCODER[self_test], "seed": 42}
+        {
+            "protocol": protocols,
+            "backbone": ["smolvla", "pi05"],
+            "suite": "spatial",
+            "encoder": ENCODER[self_test],
+            "seed": 42,
+        }
     ]
     return prof
 
@@ -261,7 +295,9 @@ def report(sweep: dict, timing: dict, args, wall: float) -> None:
                 f"load_s={f['load_s']} wall_s={f['wall_s']} peak_gpu_mb={f['peak_gpu_mb']}{tag}"
             )
         elif c["stage"] == "features":
-            print(f"RESULT features encoder={c.get('encoder')} device={f['device']} images_per_s={f['images_per_s']}{tag}")
+            print(
+                f"RESULT features encoder={c.get('encoder')} device={f['device']} images_per_s={f['images_per_s']}{tag}"
+            )
     rates = {}
     for label, manifest in sorted(timing["nodes"].items()):
         c, f = _cell(label), _facts(manifest)

@@ -122,7 +122,7 @@ def test_the_pi05_stand_in_layout_loads_strictly(tmp_path):
         standins.save_pi05(standins._empty(PI05Policy, config), tmp_path)
     header = safetensors_stream.read_header(tmp_path / "model.safetensors")
     assert header.pop("__metadata__") == {standins.PI05_TIE[1]: standins.PI05_TIE[0]}
-    assert standins.PI05_TIE == (HEAD.removeprefix(PREFIX), EMBEDDING.removeprefix(PREFIX))
+    assert (HEAD.removeprefix(PREFIX), EMBEDDING.removeprefix(PREFIX)) == standins.PI05_TIE
     assert not [k for k in header if k.startswith(PREFIX)] and standins.PI05_TIE[1] not in header
     held = build("pi05", str(tmp_path), NATIVE, FEATURES, NORM_STATS).policy.state_dict()
     with safe_open(str(tmp_path / "model.safetensors"), framework="pt") as f:
