@@ -151,7 +151,7 @@ def fit(
     if start:
         log(f"resuming at step {start}/{recipe.steps} from {ckpt.latest().name}")
     policy.train()
-    feed = _micro_batches(preprocessor, windows, recipe, start, vision, grids)
+    feed = _micro_batches(preprocessor, windows, recipe, start, vision, grids, device)
     upcoming = next(feed, None)
     unread: list[torch.Tensor] = []  # step losses still on the device: read in one copy (_read_losses)
     t0 = time.perf_counter()
@@ -193,10 +193,11 @@ def _read_losses(unread: list[torch.Tensor], losses: list[float]) -> None:
         unread.clear()
 
 
-def _micro_batches(preprocessor, windows, recipe: Recipe, start: int, vision, grids):
+def _micro_batches(preprocessor, windows, recipe: Recipe, start: int, vision, grids, device: str):
     """(processed batch, encoder-grid context) of every micro-batch from optimizer step `start` on,
     in training order: the windows `batch_indices` draws, collated and run through the policy's
-    preprocessor (which moves them to the device), with the cached encoder grids they need."""
+    preprocessor (which moves them to the device), with the cached encoder grids they need, sent
+    to a GPU from pinned memory without blocking (bench/host_syncs.py counted the blocking copy)."""
     micro = recipe.micro
     for step in range(start, recipe.steps):
         picks = [int(i) for i in batch_indices(recipe.seed, len(windows), step, micro * recipe.accumulation)]
@@ -204,11 +205,17 @@ def _micro_batches(preprocessor, windows, recipe: Recipe, start: int, vision, gr
             part = picks[m * micro : (m + 1) * micro]
             batch = preprocessor(collate([windows[i] for i in part]))
             cached = (
-                vision.precomputed(grids.per_camera([int(windows.starts[i]) for i in part]))
+                vision.precomputed(_to_device(grids.per_camera([int(windows.starts[i]) for i in part]), device))
                 if grids is not None
                 else contextlib.nullcontext()
             )
             yield batch, cached
+
+
+def _to_device(tensors: list[torch.Tensor], device: str) -> list[torch.Tensor]:
+    if torch.device(device).type != "cuda":
+        return tensors
+    return [t if t.is_cuda else t.pin_memory().to(device, non_blocking=True) for t in tensors]
 
 
 class Checkpointer:
