@@ -466,7 +466,7 @@ def test_gpu_check_stops_at_the_doctor_without_cuda(monkeypatch, tmp_path, capsy
         import gpu_check
     finally:
         sys.path.remove(str(ROOT / "bench"))
-    assert gpu_check.doctor_first(["smolvla", "pi05"], tmp_path) is False
+    assert gpu_check.doctor_first(tmp_path) is False
     out = capsys.readouterr().out.splitlines()
     assert (
         out[-1].startswith("RESULT gpu_check: doctor: no usable CUDA: no NVIDIA driver")
@@ -476,6 +476,6 @@ def test_gpu_check_stops_at_the_doctor_without_cuda(monkeypatch, tmp_path, capsy
     from graftbench import doctor
 
     monkeypatch.setattr(doctor, "free_bytes", lambda path: 100 * 10**9)  # the real disk's room is not the test's
-    assert gpu_check.doctor_first(["smolvla", "pi05"], tmp_path) is True
+    assert gpu_check.doctor_first(tmp_path) is True
     out = capsys.readouterr().out
     assert "doctor: ok    gpu memory" in out and "pi05: the paper's 14.7 GB peak" in out
