@@ -227,6 +227,8 @@ def test_ci_slice_real_size_smolvla_p1_through_the_offline_hub_cache(tmp_path):
     assert set(load["file"]) == {"BF16", "F32"} and set(load["held"]) == {"F32"}
     base = json.loads(next((tmp_path / "store" / "objects").glob("*/out/base.json")).read_text())
     assert base["cuda_dtype"] == "bf16" and base["stored_dtypes"] == load["file"]
+    assert base["recipe_settings"]["compile_model"] is False and row["backbone_settings"]["compile_model"] is False
+    assert isinstance(base["released_settings"], dict)  # what the stand-in's config.json says of them
     datasets = json.loads(next((tmp_path / "store" / "objects").glob("*/out/datasets.json")).read_text())
     assert (
         datasets["spatial"]["revision"]

@@ -252,3 +252,31 @@ def test_compute_dtype_rule():
         precision.compute_dtype("bf16", {"cuda": "fp32", "cpu": "fp32"}, "cpu")
     with pytest.raises(ValueError, match="not one of"):
         precision.compute_dtype("fp16", both, "cuda")
+
+
+@pytest.mark.parametrize("name", ["smolvla", "pi05"])
+def test_settings_a_released_config_sets_are_fixed_and_recorded(tmp_path, name):
+    """A released config.json that turns on torch.compile (and, for pi0.5, gradient checkpointing)
+    does not reach the cell: the recipe sets both off (backbones.base.RECIPE_SETTINGS) and the
+    built cell records what it ran with (base.json and the results rows carry it)."""
+    import json
+
+    folder, _ = _tiny_checkpoint(tmp_path, name, "F32")
+    config = json.loads((folder / "config.json").read_text())
+    config["compile_model"] = True
+    if "gradient_checkpointing" in config:
+        config["gradient_checkpointing"] = True
+    (folder / "config.json").write_text(json.dumps(config))
+    built = build(
+        name,
+        str(folder),
+        {"protocol": "P1", "encoder": "repvit_m1", "pretrained_tag": REPVIT, "grid": 8},
+        FEATURES,
+        NORM_STATS,
+    )
+    assert built.policy.config.compile_model is False and built.settings["compile_model"] is False
+    assert not hasattr(built.policy.model.forward, "_torchdynamo_orig_callable")  # not wrapped by torch.compile
+    if name == "pi05":
+        assert built.settings["gradient_checkpointing"] is False
+        assert built.policy.model.gradient_checkpointing_enabled is False
+    assert built.settings["attn_implementation"]

@@ -90,6 +90,7 @@ def test_a_shipped_base_is_checked_then_copied(tmp_path):
         doc["trained_here"] is False
         and doc["cuda_dtype"] == "bf16"
         and doc["shipped"]["manifest"] == "bases/manifest.json"
+        and doc["recipe_settings"] == {"compile_model": False, "gradient_checkpointing": False}
     )
     assert "shipped" not in doc["pretrain"] and doc["pretrain"]["steps"] == 10
 
