@@ -5,7 +5,7 @@
 # and after them:
 #   make smoke  the whole 70-cell smoke study (the embedded default profile), to its report
 #   make bases  re-create the shipped tiny bases (bases/) bit for bit, by training them
-.PHONY: demo smoke bases test test-slow lint setup setup-demo bench clean rehearsal rehearsal-lock
+.PHONY: demo smoke bases test test-slow lint setup setup-demo bench clean rehearsal rehearsal-lock gpu-kit
 
 setup-demo:
 	SETUP_SKIP_TEST_PACKAGES=1 scripts/setup.sh
@@ -50,6 +50,13 @@ rehearsal-lock:
 
 lint:
 	scripts/lint.sh
+
+# A wheelhouse for an offline GPU node whose Python already has torch (docs/gpu-node.md): writes
+# dist/gpu-kit/ (the locked closure less torch, torchvision and what the GPU check never imports,
+# plus graftbench's own wheels, requirements.txt and install.sh). Needs PyPI, not the .venv;
+# GPU_KIT_PLATFORM=manylinux_2_28_aarch64 (say) for another platform's wheels.
+gpu-kit:
+	"$$(scripts/find-python)" scripts/gpu_kit.py
 
 bench: setup
 	.venv/bin/python bench/noop.py
