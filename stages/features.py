@@ -18,6 +18,7 @@ from graftbench import remote
 from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec, frozen_encoder
 from graftbench.engine.context import StageContext, plain
+from graftbench.engine.errors import ConfigError
 from graftbench.graft.interface import GraftedVision, InterfaceSpec
 from graftbench.recipe import grid_cache, precision
 from graftbench.recipe.cell import device, load_data
@@ -47,7 +48,10 @@ def run(ctx: StageContext) -> None:
     )
     frames = np.unique(np.concatenate([data.train, data.val]))
     dev = device()
-    prec = precision.resolve(plain(cfg.train.precision), "cuda" if dev == "cuda" else "cpu")
+    try:
+        prec = precision.resolve(plain(cfg.train.precision), "cuda" if dev == "cuda" else "cpu")
+    except ValueError as exc:
+        raise ConfigError(ctx.profile_path, "train.precision", str(exc), "bf16, fp16 or fp32, per device") from None
     t0 = time.perf_counter()
     meta = grid_cache.compute(
         vision,
