@@ -1,15 +1,25 @@
-"""Replay a finished run through the progress line, offline: how good was its time left?
+"""Replay recorded runs through the progress line, offline: how good was its time left?
 
-    python bench/eta_replay.py --store STORE --profile P [--workers 2]
+    python bench/eta_replay.py                      # every recording in bench/eta_runs/
+    python bench/eta_replay.py --verbose RUN.json   # one, every replayed line printed
+    python bench/eta_replay.py record --store STORE --profile P --out bench/eta_runs/NAME.json \\
+        --probe PROBE.json --note "how it ran"     # a finished run of a store, as a recording
 
-Reads the start and end of every node from the store's manifests (a store filled from empty by one
-`graftbench run --profile P`, e.g. bench/smoke_matrix.py's), feeds them to
-graftbench.engine.progress.Progress in that order on a hand-moved clock, with the first estimates
-such a run starts from (an empty store: stages/estimates.py), and compares the time left after
-each finished node with the time the run really had left. Nothing runs; a change to the estimator
-can be judged on recorded runs in seconds (that is how its priors were chosen, docs/measurements.md).
-Error as in bench/smoke_matrix.py: over the lines after the first 10% of the estimated work, while
-at least 10% of the run was left. Ends with `RESULT eta_err=... eta_within_15=... lines=...`.
+A recording (bench/eta_runs/*.json) holds what one `graftbench run --profile P` from an empty store
+did: each node's start and end (from the store's manifests: engine/trace.py reads the same), the
+workers, and the speed probe (engine/speed.py) of the machine it ran on, taken beside the run. The
+replay computes the first estimates such a run starts from with the current stages/estimates.py at
+that machine's probed speed, feeds the recorded starts and ends to
+graftbench.engine.progress.Progress on a hand-moved clock, and compares the time left after each
+finished node with the time the run really had left. Nothing runs: a change to the estimates or
+the line can be judged on recorded runs of two machine speeds in seconds.
+
+Printed per recording: the line's error at the first line past 10%, 25% and 50% of the estimated
+work, the largest error over every line past 10% while at least 10% of the run was left (as
+bench/smoke_matrix.py scores a live run: a 5 s tail cannot be 15% right), whether the truth was
+inside the range the line showed while it showed one, and its first line. Ends with one line
+`RESULT key=value ...`: the worst error at 10% over the recordings, the worst after 10%, and each
+recording's error at 10%.
 """
 
 from __future__ import annotations
@@ -22,31 +32,56 @@ from datetime import datetime
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+RUNS = ROOT / "bench" / "eta_runs"
 sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT))
 from smoke_matrix import ETA_FLOOR, ETA_FROM  # noqa: E402
 
+MARKS = (0.10, 0.25, 0.50)
 
-def replay(store: Path, profile: str, workers: int, verbose: bool = False) -> dict:
+
+def workspace(profile: str):
+    from graftbench.engine.workspace import Workspace
+
+    return Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp(prefix="graftbench-replay-")))
+
+
+def first_estimates(ws, speed, labels: set[str]) -> dict[str, float]:
+    """{label: seconds} of the recorded nodes as a run from an empty store first guesses them: each
+    stage's estimate function (typed cell, typed profile) at the recording machine's speed."""
+    from graftbench.engine import speed as speed_mod
+    from graftbench.engine.nodes import load_object
+
+    out = {}
+    for name in ws.pipeline.order():
+        spec = ws.pipeline.stages[name]
+        fn = load_object(spec.estimate, ws.root, f"stages.{name}.estimate") if spec.estimate else None
+        for node in ws.nodes[name]:
+            if node.label in labels:
+                out[node.label] = (
+                    speed_mod.first_estimate(fn, node.cell, ws.profile.typed, None, speed=speed) if fn else 30.0
+                )
+    return out
+
+
+def replay(run: dict, verbose: bool = False) -> dict:
     from graftbench.engine.progress import Discard, Progress
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.speed import Speed
 
-    ws = Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp(prefix="graftbench-replay-")))
-    estimates = ws.planner.estimates(ws.pipeline.order(), [], set())  # what a run from an empty store starts from
-    order = [n for name in ws.pipeline.order() for n in ws.nodes[name]]
+    ws = workspace(run["profile"])
+    probe = run["probe"]
+    speed = Speed(probe["rates"], probe.get("host", ""), probe.get("measured", ""), probe.get("cores", 1))
+    nodes = run["nodes"]
+    labels = {n["label"] for n in nodes}
+    estimates = first_estimates(ws, speed, labels)
+    order = [n for name in ws.pipeline.order() for n in ws.nodes[name] if n.label in labels]
     reads = {n.label: [u.label for up in n.stage.needs for u in ws.upstream(n, up)] for n in order}
-    events = []
-    for path in (store / "objects").glob("*/manifest.json"):
-        m = json.loads(path.read_text())
-        label = f"{m['stage']}[{m['cell_id']}]" if m.get("cell_id") else m["stage"]
-        if label in estimates and m.get("profile") == ws.profile.name:
-            for kind, when in ((0, "started"), (1, "ended")):
-                events.append((datetime.fromisoformat(m["execution"][when]).timestamp(), kind, label))
-    if not events:
-        sys.exit(f"no node of profile {ws.profile.name} in {store}")
-    events.sort()
-    start, end = events[0][0], max(t for t, kind, _ in events if kind == 1)
+    events = sorted([(n["started"], 0, n["label"]) for n in nodes] + [(n["ended"], 1, n["label"]) for n in nodes])
+    start, end = events[0][0], max(n["ended"] for n in nodes)
     now = [start]
-    progress = Progress(estimates, workers=workers, out=Discard(), clock=lambda: now[0])
+    progress = Progress(
+        estimates, workers=run["workers"], out=Discard(), clock=lambda: now[0], basis="", cores=speed.cores
+    )
     progress.follow(reads)
     running: list[str] = []
     lines = []
@@ -55,35 +90,118 @@ def replay(store: Path, profile: str, workers: int, verbose: bool = False) -> di
         if kind == 0:
             running.append(label)
             progress.started(list(running))
-        else:
-            running.remove(label)
-            progress.finished(label)
-            lines.append((t - start, progress.share_done(), progress.left_s() if progress.estimates else 0.0, end - t))
+            continue
+        running.remove(label)
+        progress.finished(label)
+        left = progress.left_s() if progress.estimates else 0.0
+        spread = progress.spread() if progress.estimates else 0.0
+        lines.append((t - start, progress.share_done(), left, end - t, spread, progress.line()))
     wall = end - start
-    body = [(t, left, truth) for t, share, left, truth in lines if share >= ETA_FROM and truth >= ETA_FLOOR * wall]
-    errors = [abs(left - truth) / truth for _, left, truth in body]
+
+    def err(left, truth):
+        return abs(left - truth) / truth if truth > 0 else 0.0
+
+    body = [x for x in lines if x[1] >= ETA_FROM and x[3] >= ETA_FLOOR * wall]
+    at = {}
+    for mark in MARKS:
+        hit = next((x for x in lines if x[1] >= mark and x[3] > 0), None)
+        at[mark] = err(hit[2], hit[3]) if hit else None
+    ranged = [x for x in lines if x[4] > 0.1 and x[3] > 0]  # lines that showed a range
+    inside = [x for x in ranged if x[2] / (1 + x[4]) <= x[3] <= x[2] * (1 + x[4])]
     if verbose:
-        for t, share, left, truth in lines:
-            print(f"{t:7.1f} s  {share:4.0%} of the work  left {left:7.1f} s  truly {truth:7.1f} s")
+        for t, share, left, truth, _spread, text in lines:
+            print(
+                f"  {t:7.1f} s {share:4.0%}  left {left:7.1f} s  truly {truth:7.1f} s  {err(left, truth):5.1%}  | {text}"
+            )
+    first = lines[0]
     return {
-        "eta_err": max(errors, default=0.0),
-        "eta_within_15": sum(e <= 0.15 for e in errors) / len(errors) if errors else 1.0,
-        "lines": len(errors),
+        "at": at,
+        "worst": max((err(x[2], x[3]) for x in body), default=0.0),
+        "within_15": sum(err(x[2], x[3]) <= 0.15 for x in body) / len(body) if body else 1.0,
+        "range_lines": len(ranged),
+        "range_hits": len(inside),
+        "first_err": err(first[2], first[3]),
+        "estimated_s": sum(estimates.values()),
         "wall_s": wall,
+        "lines": len(lines),
+    }
+
+
+def record(store: Path, profile: str, probe: Path, note: str, workers: int) -> dict:
+    """A finished run of `store` as a recording: each node's start and end, relative to the first start."""
+    nodes = []
+    for path in sorted((store / "objects").glob("*/manifest.json")):
+        m = json.loads(path.read_text())
+        if m.get("profile") not in (None, profile):
+            continue
+        ex = m["execution"]
+        label = f"{m['stage']}[{m['cell_id']}]" if m.get("cell_id") else m["stage"]
+        nodes.append(
+            {
+                "label": label,
+                "started": datetime.fromisoformat(ex["started"]).timestamp(),
+                "ended": datetime.fromisoformat(ex["ended"]).timestamp(),
+                "wall_s": ex["wall_s"],
+            }
+        )
+    t0 = min(n["started"] for n in nodes)
+    for n in nodes:
+        # the manifests' ISO times are whole seconds; the node's own wall_s is finer: keep the end
+        # and put the start wall_s before it
+        n["ended"] = round(n["ended"] - t0, 3)
+        n["started"] = round(max(0.0, n["ended"] - n["wall_s"]), 3)
+        del n["wall_s"]
+    nodes.sort(key=lambda n: (n["started"], n["label"]))
+    return {
+        "profile": profile,
+        "workers": workers,
+        "probe": json.loads(probe.read_text()),
+        "note": note,
+        "nodes": nodes,
     }
 
 
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "record":
+        ap = argparse.ArgumentParser(prog="eta_replay.py record")
+        ap.add_argument("--store", required=True, type=Path)
+        ap.add_argument("--profile", required=True)
+        ap.add_argument(
+            "--probe", required=True, type=Path, help="the machine's probe (a store's machine/probe-*.json)"
+        )
+        ap.add_argument("--workers", type=int, default=2)
+        ap.add_argument("--note", default="")
+        ap.add_argument("--out", required=True, type=Path)
+        a = ap.parse_args(sys.argv[2:])
+        a.out.write_text(json.dumps(record(a.store, a.profile, a.probe, a.note, a.workers), indent=1) + "\n")
+        print(f"wrote {a.out}")
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--store", required=True, type=Path)
-    ap.add_argument("--profile", required=True)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("runs", nargs="*", type=Path, help="recordings (default: bench/eta_runs/*.json)")
     ap.add_argument("--verbose", action="store_true", help="print every replayed line")
     a = ap.parse_args()
-    r = replay(a.store, a.profile, a.workers, a.verbose)
+    paths = a.runs or sorted(RUNS.glob("*.json"))
+    results = {}
     print(
-        f"RESULT eta_err={r['eta_err']:.3f} eta_within_15={r['eta_within_15']:.2f} lines={r['lines']} "
-        f"wall_s={r['wall_s']:.1f}"
+        f"{'recording':<28} {'profile':<10} {'probe':>6} {'wall':>7} {'est':>7} {'at10':>6} {'at25':>6} {'at50':>6} "
+        f"{'worst':>6} {'<=15%':>6} {'in range':>9} first"
+    )
+    for path in paths:
+        run = json.loads(path.read_text())
+        r = replay(run, a.verbose)
+        results[path.stem] = r
+        pct = lambda x: "-" if x is None else f"{x:.1%}"  # noqa: E731
+        print(
+            f"{path.stem:<28} {run['profile']:<10} {run['probe']['rates']['matmul']:>6.0f} {r['wall_s']:>6.0f}s "
+            f"{r['estimated_s']:>6.0f}s {pct(r['at'][0.10]):>6} {pct(r['at'][0.25]):>6} {pct(r['at'][0.50]):>6} "
+            f"{pct(r['worst']):>6} {r['within_15']:>6.0%} {r['range_hits']:>4}/{r['range_lines']:<4} {pct(r['first_err'])}"
+        )
+    at10 = [r["at"][0.10] for r in results.values() if r["at"][0.10] is not None]
+    print(
+        "RESULT "
+        + f"runs={len(results)} worst_at_10={max(at10, default=0):.3f} "
+        + f"worst_after_10={max((r['worst'] for r in results.values()), default=0):.3f} "
+        + " ".join(f"{name}_at_10={r['at'][0.10]:.3f}" for name, r in results.items() if r["at"][0.10] is not None)
     )
 
 

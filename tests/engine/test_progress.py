@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import json
 
-from graftbench.engine.progress import DEFAULT_S, NODE_OVERHEAD_S, OVERALL_PRIOR_S, PRIOR_S, Progress
+from graftbench.engine.progress import DEFAULT_S, NODE_OVERHEAD_S, OVERALL_PRIOR_SHARE, STAGE_PRIOR_NODES, Progress
 
 
 def test_estimates_come_from_the_nodes_own_history_then_the_stage_median():
@@ -27,11 +27,11 @@ class Clock:
 
 def test_the_line_counts_down_as_nodes_finish():
     out, clock = io.StringIO(), Clock()
-    p = Progress({"a": 10.0, "b": 20.0}, workers=2, out=out, clock=clock)
+    p = Progress({"a": 10.0, "b": 20.0}, workers=2, out=out, clock=clock, basis="", cores=2)
     p.started(["a", "b"])
     assert out.getvalue() == ""  # in a log (not a terminal) a line per finished node, none per start
     # two workers, both nodes running: b alone needs 20 s (the remaining seconds over the workers said 15)
-    assert "[0/2 nodes] 0% of the work" in p.line() and "~20s left" in p.line() and "running a, b" in p.line()
+    assert "[0/2 nodes] 0% of the work" in p.line() and "~20s left (" in p.line() and "running a, b" in p.line()
     clock.now = 10.0
     p.finished("a")
     last = out.getvalue().splitlines()[-1]
@@ -41,7 +41,7 @@ def test_the_line_counts_down_as_nodes_finish():
 def test_the_time_left_follows_the_schedule_not_the_sum():
     """One worker free, one long node last: the tail is that node, not the seconds over the workers."""
     clock = Clock()
-    p = Progress({"gen": 10.0, "x[1]": 10.0, "x[2]": 10.0, "long": 100.0}, workers=2, clock=clock)
+    p = Progress({"gen": 10.0, "x[1]": 10.0, "x[2]": 10.0, "long": 100.0}, workers=2, clock=clock, basis="", cores=2)
     p.follow({"gen": [], "x[1]": ["gen"], "x[2]": ["gen"], "long": ["x[1]"]})
     # gen, then x[1] (its chain is longer) beside x[2], then long alone; each still to start costs
     # its worker NODE_OVERHEAD_S more
@@ -54,7 +54,7 @@ def test_the_time_left_follows_the_schedule_not_the_sum():
 def test_stage_ratios_correct_the_estimates_from_finished_nodes():
     clock = Clock()
     estimates = {f"train[{i}]": 10.0 for i in range(4)} | {"evaluate[0]": 10.0, "fetch": 30.0}
-    p = Progress(estimates, workers=1, clock=clock)
+    p = Progress(estimates, workers=1, clock=clock, basis="", cores=1)
     assert "fetch" in p.guessed and "train[0]" not in p.guessed  # 30 s is the default guess
     p.started(["fetch"])
     clock.now = 90.0
@@ -67,8 +67,9 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
         clock.now += 20.0
         p.finished(f"train[{i}]")
     overall, stages = p.ratios()
-    assert overall == (40 + OVERALL_PRIOR_S) / (20 + OVERALL_PRIOR_S)
-    assert stages["train"] == (40 + PRIOR_S * overall) / (20 + PRIOR_S)
+    prior = OVERALL_PRIOR_SHARE * 50  # a share of the informed first estimates (4 train cells, 1 evaluation)
+    assert overall == (40 + prior) / (20 + prior)
+    assert stages["train"] == (40 + STAGE_PRIOR_NODES * 10 * overall) / (20 + STAGE_PRIOR_NODES * 10)
     # two train cells at the train ratio, the evaluation (no node of its own yet) at the overall one
     assert p.left_s() == 20 * stages["train"] + 10 * overall + 3 * NODE_OVERHEAD_S
     assert p.share_done() == 50 / 80
@@ -76,7 +77,7 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
 
 def test_a_running_node_past_its_estimate_still_needs_time():
     clock = Clock()
-    p = Progress({"a": 10.0}, workers=1, clock=clock)
+    p = Progress({"a": 10.0}, workers=1, clock=clock, basis="", cores=1)
     p.started(["a"])
     clock.now = 25.0
     assert p.left_s() == 1.0  # OVERDUE_SHARE of its estimate, not a negative or zero time

@@ -1,47 +1,62 @@
 """The one overall progress line of `graftbench run`: nodes done of total, the share of the
-estimated work done, what is running, elapsed time and an estimate of the time left.
+estimated work done, what is running, elapsed time and an estimate of the time left, with the
+range it is sure of while few nodes have finished.
 
 First estimates come from what the store already knows: a node that ran before (under another
 key) is expected to take what it took then; otherwise the median of its stage's recorded times;
-otherwise the stage's own `estimate` function (pipeline.yaml); a stage with none counts
-`DEFAULT_S`. They are guesses made on another machine, or on this one in another mood (a shared
-machine ran the same work 23% slower in one window), so the line corrects them from the nodes that
-have finished in this run:
+otherwise the stage's own `estimate` function (pipeline.yaml), whose work (GFLOP, GB, interpreter
+work) is divided by this machine's probed speed (engine/speed.py: a few seconds once per machine,
+cached in the store); a stage with none counts `DEFAULT_S`. The first line says which speed the
+guesses assume. They are still guesses (a shared machine runs the same work 20-50% slower in one
+window than in the next), so the line corrects them from the nodes that have finished in this run:
 
-* each stage's estimates are scaled by the ratio of measured to estimated seconds of its own
-  finished nodes, shrunk toward the run's overall ratio by `PRIOR_S` estimated seconds, so one
-  odd node does not swing a stage of 70;
 * a stage that has not finished a node yet takes the overall ratio: measured to estimated seconds
   of the finished nodes whose first estimate was informed (history or an estimate function, not a
-  `DEFAULT_S` guess), shrunk toward 1 by `OVERALL_PRIOR_S`;
+  `DEFAULT_S` guess), shrunk toward 1 by `OVERALL_PRIOR_SHARE` of the run's estimated work (a
+  share, not seconds: the tour's and the rehearsal's nodes differ 10x in length);
+* each stage's estimates are scaled by the ratio of measured to estimated seconds of its own
+  finished nodes, shrunk toward the overall ratio by `STAGE_PRIOR_NODES` of its mean node, so one
+  odd node does not swing a stage of 70;
 * the time left is the length of the rest of the schedule, not the remaining seconds divided by
   the workers: the nodes still to run are list-scheduled on the workers in the runner's order
   (longest path to the end first, each once its upstream nodes are done, `follow`), and a running
   node is expected to need its corrected estimate less the time it has run, and each node still to
-  start `NODE_OVERHEAD_S` more. At the end of a run one long node often runs alone; dividing by the
-  workers halved that tail.
+  start `NODE_OVERHEAD_S` more;
+* more workers than cores (`taskset`, a CPU quota) share them: every estimate is stretched by
+  workers / cores;
+* how sure: the relative spread `spread()` of the time left, from `FIRST_SPREAD` (the first
+  guesses' error) shrinking as informed work finishes, plus the spread of the stage ratios seen so
+  far for the work of stages that have not finished a node; while it is above `SURE_SPREAD` the line
+  shows the range, "~8m02s left (6m40s-9m40s)".
 
 On a terminal the line is rewritten in place; in a log (CI, SLURM) it is printed once per finished
-node. `quiet` prints nothing. Measured accuracy: docs/measurements.md (bench/smoke_matrix.py
-reports it as `eta_err`).
+node. `quiet` prints nothing. Measured accuracy: docs/progress.md (bench/eta_replay.py replays
+recorded runs through this class; bench/smoke_matrix.py reports a live run's `eta_err`).
 """
 
 from __future__ import annotations
 
 import heapq
+import math
 import statistics
 import sys
 import time
 
 DEFAULT_S = 30.0
-# estimated seconds of pseudo-evidence at the overall ratio that a stage's own ratio starts from
-PRIOR_S = 60.0
-# ... and at ratio 1 (the estimates as given) that the overall ratio starts from: it moves slowly,
-# because the first nodes of a run run under contention the later ones do not see (fetch's two
-# generators beside the latency stage; on a shared machine, other people's jobs). Chosen by
-# replaying recorded runs through this class (docs/measurements.md): 60 s let a slow fetch make
-# the whole tour look 30-50% longer than it was
-OVERALL_PRIOR_S = 1000.0
+# pseudo-evidence at the overall ratio that a stage's own ratio starts from, in the stage's mean
+# first-estimated node
+STAGE_PRIOR_NODES = 1.0
+# ... and at ratio 1 (the estimates at the probed speed) that the overall ratio starts from, as a
+# share of the run's first-estimated work. Chosen by replaying recorded runs at two machine speeds
+# through this class (bench/eta_replay.py, docs/progress.md); the earlier 1,000 estimated seconds
+# (docs/history/measurements-log.md) learnt a uniformly 2.4x slower machine only after 58% of the
+# tour
+OVERALL_PRIOR_SHARE = 0.03
+# the relative error of a first estimate at the probed speed before any node has finished, and the
+# spread below which the line stops showing its range
+FIRST_SPREAD = 0.3
+STAGE_SPREAD = 0.25  # how far a stage's own ratio is taken to stray from the overall one, unseen
+SURE_SPREAD = 0.1
 # a running node past its corrected estimate is expected to need this share of it again
 OVERDUE_SHARE = 0.1
 # seconds a worker spends between two nodes (dispatch, the manifest, hashing and publishing the
@@ -81,7 +96,16 @@ def stage_of(label: str) -> str:
 
 
 class Progress:
-    def __init__(self, estimates: dict[str, float], workers: int = 1, out=None, quiet: bool = False, clock=None):
+    def __init__(
+        self,
+        estimates: dict[str, float],
+        workers: int = 1,
+        out=None,
+        quiet: bool = False,
+        clock=None,
+        basis: str | None = None,
+        cores: int | None = None,
+    ):
         self.estimates = dict(estimates)  # node label -> expected seconds, for nodes still to compute
         self.first = dict(estimates)  # the first estimates of every node planned (the work's share)
         self.guessed = {label for label, s in estimates.items() if s == DEFAULT_S}  # no history, no function
@@ -97,6 +121,17 @@ class Progress:
         self.measured: dict[str, float] = {}  # label -> seconds it took, for finished planned nodes
         self.reads: dict[str, list[str]] | None = None  # label -> upstream labels (follow)
         self.t0 = self.clock()
+        if basis is None or cores is None:
+            from . import speed
+
+            assumed = speed.last()  # the speed this process's estimate functions assumed, if any did
+            if basis is None and assumed is not None:
+                basis = speed.basis()
+            if cores is None and assumed is not None:
+                cores = assumed.cores
+        self.basis = basis  # what the first estimates assume, printed once before the first line
+        self.cores = cores  # the cores the workers share (None: as many as workers)
+        self._said_basis = False
 
     @staticmethod
     def estimate(stage_times: dict[str, list[float]], previous: dict[str, float], labels: dict[str, str]) -> dict:
@@ -136,27 +171,67 @@ class Progress:
             self.first.pop(label, None)
 
     # ---- the estimate ---------------------------------------------------------------------------
+    def stretch(self) -> float:
+        """More workers than cores share them: each node takes workers / cores of its estimate."""
+        return max(1.0, self.workers / self.cores) if self.cores else 1.0
+
     def ratios(self) -> tuple[float, dict[str, float]]:
-        """(overall ratio, {stage: ratio}) of measured to first-estimated seconds of finished nodes."""
+        """(overall ratio, {stage: ratio}) of measured to first-estimated seconds of finished nodes
+        (the first estimates stretched for shared cores)."""
+        k = self.stretch()
         informed = [label for label in self.measured if label not in self.guessed]
-        measured, first = sum(self.measured[x] for x in informed), sum(self.first[x] for x in informed)
-        overall = (measured + OVERALL_PRIOR_S) / (first + OVERALL_PRIOR_S)
+        measured, first = sum(self.measured[x] for x in informed), k * sum(self.first[x] for x in informed)
+        prior = OVERALL_PRIOR_SHARE * k * sum(s for label, s in self.first.items() if label not in self.guessed)
+        prior = max(prior, 1e-9)
+        overall = (measured + prior) / (first + prior)
         by_stage: dict[str, list[str]] = {}
         for label in self.measured:
             by_stage.setdefault(stage_of(label), []).append(label)
         stages = {}
         for stage, labels in by_stage.items():
             measured = sum(self.measured[x] for x in labels)
+            first = k * sum(self.first[x] for x in labels)
             if all(x in self.guessed for x in labels):  # a guess has nothing to shrink toward
-                stages[stage] = measured / max(sum(self.first[x] for x in labels), 1e-9)
+                stages[stage] = measured / max(first, 1e-9)
             else:
-                stages[stage] = (measured + PRIOR_S * overall) / (sum(self.first[x] for x in labels) + PRIOR_S)
+                prior = STAGE_PRIOR_NODES * first / len(labels)
+                stages[stage] = (measured + prior * overall) / (first + prior)
         return overall, stages
 
     def expected(self) -> dict[str, float]:
         """{label: corrected seconds} of every node still to compute."""
         overall, stages = self.ratios()
-        return {label: s * stages.get(stage_of(label), overall) for label, s in self.estimates.items()}
+        k = self.stretch()
+        return {label: k * s * stages.get(stage_of(label), overall) for label, s in self.estimates.items()}
+
+    def spread(self) -> float:
+        """The relative uncertainty of the time left: the machine's (`FIRST_SPREAD`, shrinking as
+        informed work finishes, at the pace the overall ratio learns), and the stages' -- for the
+        share of the work left in stages that have not finished a node, how far the stage ratios
+        seen so far scatter around the overall one (`STAGE_SPREAD` before two stages are seen) --
+        and a `DEFAULT_S` guess's, which is no estimate at all."""
+        informed_total = sum(s for label, s in self.first.items() if label not in self.guessed) or 1.0
+        done = sum(self.first[x] for x in self.measured if x not in self.guessed)
+        prior = OVERALL_PRIOR_SHARE * informed_total
+        overall, stages = self.ratios()
+        # a machine whose speed drifts (other jobs come and go) shows it in how far its finished
+        # nodes stray from their stage's ratio; that drift goes on, however much has finished
+        k = self.stretch()
+        strays = [
+            (self.first[x], math.log(self.measured[x] / (k * self.first[x] * stages[stage_of(x)])))
+            for x in self.measured
+            if x not in self.guessed and self.measured[x] > 0 and self.first[x] > 0
+        ]
+        weight = sum(w for w, _ in strays)
+        drift = math.sqrt(sum(w * d * d for w, d in strays) / weight) if weight else 0.0
+        machine = max(FIRST_SPREAD * math.sqrt(prior / (prior + done)), drift)
+        informed = {stage_of(x) for x in self.measured if x not in self.guessed}
+        scatter = [math.log(stages[s] / overall) for s in informed if stages[s] > 0]
+        seen = math.sqrt(sum(x * x for x in scatter) / len(scatter)) if len(scatter) >= 2 else STAGE_SPREAD
+        left = sum(self.estimates.values()) or 1.0
+        unseen = sum(s for label, s in self.estimates.items() if stage_of(label) not in stages) / left
+        guessed = sum(s for label, s in self.estimates.items() if label in self.guessed) / left
+        return math.sqrt(machine**2 + (unseen * max(seen, STAGE_SPREAD / 2)) ** 2 + guessed**2)
 
     def left_s(self) -> float:
         now = self.clock()
@@ -227,15 +302,24 @@ class Progress:
 
     def line(self) -> str:
         running = ", ".join(self.running[:2]) + (f" +{len(self.running) - 2}" if len(self.running) > 2 else "")
+        left = self.left_s()
+        sure = ""
+        if self.estimates and left >= 1:
+            spread = self.spread()
+            if spread > SURE_SPREAD:
+                sure = f" ({_fmt(left / (1 + spread))}-{_fmt(left * (1 + spread))})"
         return (
             f"[{len(self.done)}/{self.total} nodes] {self.share_done():.0%} of the work, "
-            f"{_fmt(self.clock() - self.t0)} elapsed, ~{_fmt(self.left_s())} left"
+            f"{_fmt(self.clock() - self.t0)} elapsed, ~{_fmt(left)} left{sure}"
             + (f" | running {running}" if running else "")
         )
 
     def _show(self, final: bool = False) -> None:
         if self.quiet or not self.total:
             return
+        if self.basis and not self._said_basis:
+            self._said_basis = True
+            print(self.basis, file=self.out, flush=True)
         if self.tty:
             print("\r\033[K" + self.line(), end="\n" if final else "", file=self.out, flush=True)
         else:

@@ -1,0 +1,206 @@
+"""The time left on a machine unlike the estimates': the probe's scaling, how fast the line learns
+a uniformly slower machine, the range it shows while unsure, shared cores, and the study's
+estimate functions against the typed profile (no timing: hand-moved clocks, a seeded probe)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from graftbench.engine import speed
+from graftbench.engine.progress import Discard, Progress
+from graftbench.engine.speed import Speed, Work
+
+REF = {"matmul": 80.0, "matmul_bf16": 2.0, "conv": 40.0, "copy": 10.0, "python": 40.0}
+
+
+class Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_work_is_divided_by_the_machines_speed_of_each_kind():
+    fast, slow = Speed(REF, cores=2), Speed({k: v / 2.4 for k, v in REF.items()}, cores=2)
+    work = Work(matmul=800.0, conv=40.0, copy=10.0, python=40.0, fixed_s=2.0)
+    assert fast.seconds(work) == pytest.approx(2.0 + 10 + 1 + 1 + 1)
+    assert slow.seconds(work) == pytest.approx(2.0 + 2.4 * 13)  # fixed seconds do not scale
+    # two intra-op threads speed up the arithmetic, not the interpreter or memory-bound work
+    assert fast.seconds(work.on(2)) == pytest.approx(2.0 + 11 / 2**speed.THREAD_EXPONENT + 2)
+    assert Speed(REF, cores=1).seconds(work.on(2)) == fast.seconds(work)  # one core: no second thread
+    assert fast.seconds(7.5) == 7.5  # a plain number is seconds, as before
+
+
+def test_the_probe_is_cached_per_machine_in_the_store(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_probe():
+        calls.append(1)
+        return Speed(REF, "host", "now", 2)
+
+    monkeypatch.setattr(speed, "probe", fake_probe)
+    monkeypatch.setattr(speed, "_CACHE", {})
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "home-cache"))
+    first = speed.machine(tmp_path)
+    (cached,) = (tmp_path / "machine").glob("probe-*.json")
+    assert json.loads(cached.read_text())["rates"] == REF
+    monkeypatch.setattr(speed, "_CACHE", {})  # a new process: read from the store, no probe
+    assert speed.machine(tmp_path).rates == first.rates and len(calls) == 1
+    monkeypatch.setattr(speed, "_CACHE", {})  # a fresh store on the same machine: the user's cache
+    assert speed.machine(tmp_path / "other-store").rates == first.rates and len(calls) == 1
+    speed.machine(tmp_path, refresh=True)
+    assert len(calls) == 2
+
+
+def _chain_run(truth_factor: float, first: dict[str, float], workers: int = 1):
+    """Replay a run of `first`'s nodes one after another, each taking truth_factor x its estimate;
+    (share done, said left, truly left) after each node."""
+    clock = Clock()
+    p = Progress(first, workers=workers, out=Discard(), clock=clock, basis="", cores=workers)
+    order = list(first)
+    p.follow({label: order[i - 1 : i] for i, label in enumerate(order)})
+    end = sum(truth_factor * s for s in first.values())
+    out = []  # (share done, said left, truly left, (spread, the line))
+    for label in order:
+        p.started([label])
+        clock.now += truth_factor * first[label]
+        p.finished(label)
+        if p.estimates:
+            out.append((p.share_done(), p.left_s(), end - clock.now, (p.spread(), p.line())))
+    return out
+
+
+def test_a_uniformly_2_4x_slower_machine_is_learnt_by_10_percent_of_the_work():
+    """The issue's case: the guesses right for another machine, this one 2.4x slower throughout,
+    and no probe to say so; 30 nodes of 6 stages. After the first 10% of the work the line must be
+    within 15% (the earlier prior of 1,000 estimated seconds was 46% short there)."""
+    first = {f"{stage}[{i}]": 10.0 + 5 * i for stage in ("a", "b", "c", "d", "e", "f") for i in range(5)}
+    lines = _chain_run(2.4, first)
+    past = [(share, said, truth) for share, said, truth, _ in lines if share >= 0.10]
+    share, said, truth = past[0]
+    assert abs(said - truth) / truth <= 0.15, (share, said, truth)
+    # and it stays there while at least 10% of the run is left
+    end = 2.4 * sum(first.values())
+    assert all(abs(s - t) / t <= 0.15 for _, s, t in past if t >= 0.1 * end)
+
+
+def test_the_line_shows_a_range_while_unsure_and_drops_it_once_sure():
+    first = {f"train[{i}]": 10.0 for i in range(40)}
+    lines = _chain_run(1.0, first)
+    (early_spread, early_line), (late_spread, late_line) = lines[0][3], lines[-5][3]
+    assert early_spread > 0.1 and late_spread < 0.1
+    # the early line shows a range around its estimate, "~6m30s left (5m00s-8m27s)"; the late one
+    # the estimate alone; both keep the "~X left" that bench/smoke_matrix.py reads
+    assert "left (" in early_line and "left (" not in late_line
+    p = Progress(first, workers=1, out=Discard(), clock=Clock(), basis="", cores=1)
+    assert "~7m00s left (5m02s-9m44s)" in p.line()  # 400 s of work, 40 x 0.5 s between nodes
+
+
+def test_the_first_line_says_which_speed_the_guesses_assume(tmp_path):
+    import io
+
+    out = io.StringIO()
+    p = Progress({"a": 5.0}, workers=1, out=out, clock=Clock(), basis="time left: first guesses at X", cores=1)
+    p.started(["a"])
+    p.finished("a")
+    assert out.getvalue().splitlines()[0] == "time left: first guesses at X"
+
+
+def test_more_workers_than_cores_stretch_every_estimate():
+    p = Progress({"a": 10.0, "b": 10.0}, workers=2, out=Discard(), clock=Clock(), basis="", cores=1)
+    assert p.stretch() == 2.0
+    assert p.left_s() == pytest.approx(20.0 + 0.5)  # both side by side, each at half a core
+
+
+# ---- the study's estimates against the typed profile -----------------------------------------------
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _node_seconds(profile: str, rates: dict | None = None) -> dict[str, float]:
+    import tempfile
+
+    from graftbench.engine.nodes import load_object
+    from graftbench.engine.workspace import Workspace
+    from stages.estimates import REFERENCE
+
+    ws = Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp()))
+    sp = Speed(rates or REFERENCE, cores=2)
+    out = {}
+    for name in ws.pipeline.order():
+        fn = load_object(ws.pipeline.stages[name].estimate, ws.root, "estimate")
+        for node in ws.nodes[name]:
+            out[node.label] = speed.first_estimate(fn, node.cell, ws.profile.typed, None, speed=sp)
+    return out
+
+
+def test_every_shipped_profile_is_estimated_from_its_typed_config():
+    for profile in ("tour", "smoke", "calibration", "rehearsal", "paper"):
+        seconds = _node_seconds(profile)
+        assert seconds and all(s > 0 for s in seconds.values()), profile
+
+
+def test_the_estimates_scale_with_the_probed_speed():
+    fast = _node_seconds("tour")
+    slow = _node_seconds("tour", {k: v / 2.4 for k, v in __import__("stages.estimates").estimates.REFERENCE.items()})
+    ratio = sum(slow.values()) / sum(fast.values())
+    assert 2.2 < ratio < 2.4  # all but the fixed seconds (process starts) scale
+
+
+def test_the_rehearsals_shares_follow_its_sizes():
+    """The issue's rehearsal: its features (five-episode stand-ins, 15 window starts a suite) were
+    guessed at 40% of the run and took 35 s of 1,057; its training at real widths took most of it."""
+    s = _node_seconds("rehearsal")
+    total = sum(s.values())
+    by_stage = {}
+    for label, v in s.items():
+        by_stage[label.split("[")[0]] = by_stage.get(label.split("[")[0], 0) + v
+    assert by_stage["features"] / total < 0.06
+    assert by_stage["train"] / total > 0.5
+    # the smoke profile's features are the other way round: 744-816 SigLIP-B/DINOv2-S images a cache
+    smoke = _node_seconds("smoke")
+    feats = [v for k, v in smoke.items() if k.startswith("features[") and "siglip" in k]
+    assert all(60 < v < 130 for v in feats)
+
+
+def test_the_planner_divides_an_estimates_work_by_the_stores_probe(toy, monkeypatch):
+    """pipeline.yaml `estimate` returning a Work: the planner's first estimate is it over the probe
+    cached in the store (no probe runs), and the progress line's first line names that speed."""
+    import copy
+    import io
+
+    from tests.engine.conftest import PIPELINE
+
+    toy.write(
+        "toystages/estimates.py",
+        """
+        from graftbench.engine.speed import Work
+
+        REFERENCE = {"matmul": 90.0, "python": 50.0}
+
+        def square_s(cell, cfg):
+            return Work(matmul=100.0 * cell["x"], fixed_s=1.0)
+        """,
+    )
+    pipeline = copy.deepcopy(PIPELINE)
+    pipeline["stages"]["square"]["estimate"] = "toystages.estimates:square_s"
+    toy.set_pipeline(pipeline)
+    monkeypatch.setattr(speed, "_CACHE", {})
+    monkeypatch.setattr(speed, "probe", lambda: pytest.fail("probed although the store has a probe"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(toy.root / "home-cache"))
+    machine = toy.store / "machine" / f"probe-{speed.machine_digest()}.json"
+    machine.parent.mkdir(parents=True)
+    machine.write_text(json.dumps({"rates": {**REF, "matmul": 50.0}, "cores": 2, "host": "h", "measured": "m"}))
+    from graftbench.engine.plan import Planner
+
+    est = Planner(toy.ws()).estimates(["square"], [], set())
+    assert est == {"square[x=1]": 3.0, "square[x=2]": 5.0, "square[x=3]": 7.0}  # 1 s + x * 100 GFLOP at 50 GFLOP/s
+    out = io.StringIO()
+    p = Progress(est, workers=2, out=out, clock=Clock())
+    p.started(["square[x=1]"])
+    p.finished("square[x=1]")
+    first = out.getvalue().splitlines()[0]
+    assert "fp32 matmul 50 GFLOP/s" in first and "fitted at 90 GFLOP/s" in first
