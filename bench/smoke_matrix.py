@@ -32,54 +32,22 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+# the smoke signal's criterion and thresholds live in the library (the report page shows it too)
+from graftbench.stats.smoke_signal import MIN_SHUFFLE_GAP, MIN_ZERO_GAP, OBJECT_SHUFFLE_SHARE, signal  # noqa: F401
+
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = {"tour": 300.0, "smoke": 1500.0}  # issue 24: the tour in 5 minutes, smoke in 25
 ETA_FROM, ETA_FLOOR = 0.10, 0.10
 LINE = re.compile(r"^\[(\d+)/(\d+) nodes\] (\d+)% of the work, \S+ elapsed, ~(?:(\d+)h)?(?:(\d+)m)?(?:(\d+)s)? left")
 
 
-# "clearly worse" and "much smaller", as numbers: the smoke profile's settings gave zero-image gaps
-# of +27-29% and shuffled-image gaps of +7-38% on spatial, object shuffle gaps of -0.2 to -1.5%
-# (docs/smoke-signal.md); a run whose spatial zero gap fell to +7% passed a looser test unnoticed
-MIN_ZERO_GAP, MIN_SHUFFLE_GAP, OBJECT_SHUFFLE_SHARE = 0.10, 0.05, 0.5
-
-
-def signal(controls: dict, ran: set[tuple[str, str, str]] | None = None) -> tuple[bool, list[str]]:
-    """(criterion holds, one line per backbone) from controls.json's gaps: on spatial the zero-image
-    gap at least MIN_ZERO_GAP and the shuffled-image gap at least MIN_SHUFFLE_GAP, on object a
-    shuffle gap below OBJECT_SHUFFLE_SHARE of the spatial one. `ran`: the (backbone, suite,
-    protocol) the profile runs; a control it does not run is not asked for (the zero-image one on
-    spatial always is), one it runs must be there. None: every control is asked for (smoke)."""
-    gaps, ok, lines = controls["gaps"], True, []
-
-    def wanted(backbone, suite, protocol):
-        return ran is None or (backbone, suite, protocol) in ran
-
-    for backbone in sorted({key.split("/")[0] for key in gaps}):
-        spatial, obj = gaps.get(f"{backbone}/spatial", {}), gaps.get(f"{backbone}/object", {})
-        zs, ss, so = spatial.get("vision_gap"), spatial.get("shuffle_gap"), obj.get("shuffle_gap")
-        checks = [zs is not None and zs >= MIN_ZERO_GAP]
-        if wanted(backbone, "spatial", "shuffled_image"):
-            checks.append(ss is not None and ss >= MIN_SHUFFLE_GAP)
-        if wanted(backbone, "object", "shuffled_image"):
-            checks.append(so is not None and ss is not None and so < OBJECT_SHUFFLE_SHARE * ss)
-        holds = all(checks)
-        ok = ok and holds
-        shown = [f"{g:+.1%}" if g is not None else "not run" for g in (zs, ss, so)]
-        lines.append(
-            f"{backbone}: spatial zero {shown[0]}, shuffled {shown[1]}; object shuffled {shown[2]}"
-            f" -> {'holds' if holds else 'LOST'}"
-        )
-    return ok, lines
-
-
 def planned(profile: str) -> tuple[str, set[tuple[str, str, str]]]:
     """The profile's name (a profile may be given as a file) and the (backbone, suite, protocol) of
     every evaluate cell of it."""
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp(prefix="graftbench-plan-")))
-    return ws.profile.name, {(n.cell["backbone"], n.cell["suite"], n.cell["protocol"]) for n in ws.nodes["evaluate"]}
+    return ws.profile.name, {(n.cell.backbone, n.cell.suite, n.cell.protocol) for n in ws.nodes["evaluate"]}
 
 
 def eta_errors(lines: list[tuple[float, str]], end: float) -> dict:
