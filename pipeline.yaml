@@ -28,6 +28,22 @@ registries:
 # Every profile is checked against this typed schema (unknown keys refused, types and ranges).
 profile_schema: graftbench.profile_schema:Profile
 
+# The typed cell of each matrix (`ctx.cell.encoder`): a cell without one of its axes is refused
+# when the profile loads.
+cells:
+  runs: graftbench.records:Cell
+  bases: graftbench.records:BaseCell
+  features: graftbench.records:FeaturesCell
+
+# Code no stage's cache key holds, as none holds the engine's: these fetch, pin and check remote
+# inputs, and what they fetch is checked against the profile's lock (data_hashes/<profile>.lock.json,
+# a declared file of fetch) file by file, so a change here cannot change an output byte without
+# failing the check. tests/engine/test_outside_keys.py proves it with the plan.
+outside_keys:
+  graftbench.lock: resolves, writes and checks the lock; the lock's digests are keyed
+  graftbench.remote: points huggingface_hub at the locked commits, read from the lock
+  graftbench.hub: hub and hub-cache access, file selection and their error lines
+
 # Execution settings: read by the stages, recorded in every manifest and results row, never part
 # of a cache key. `may_change_bits`: on CPU a different value can change the last bits of a
 # result, so `graftbench verify --profile P` flags a results log whose rows mix values.
@@ -169,3 +185,13 @@ stages:
     files: [paper/*.tex]
     outputs: [report.pdf]
     publish: [report.pdf]
+
+  browse:
+    description: report.html, the report to browse, from the PDF's rows, stats and figures (timings load from last_run.js)
+    entry: stages.browse:run
+    estimate: stages.estimates:browse_s
+    needs: [evaluate, train, controls, stats, fetch]
+    # the input lock (each cell's locked commits), the paper's printed control gaps, the page's style and script
+    files: ["data_hashes/{profile}.lock.json", paper/released.yaml, "src/graftbench/stats/report_page/*"]
+    outputs: [report.html]
+    publish: [report.html]

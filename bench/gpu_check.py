@@ -91,8 +91,11 @@ def doctor_first(work: Path) -> bool:
     if unusable:
         print(f"RESULT gpu_check: doctor: no usable CUDA: {unusable.detail} (fix: {unusable.fix}): nothing measured")
         return False
-    bcfg = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())["backbones"]
-    need = doctor.gpu_need(doctor.released_peaks(ROOT), {b: {**c, "layers": None} for b, c in bcfg.items()})
+    from graftbench.profile_schema import Profile
+
+    typed = Profile.model_validate(yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text()))
+    full_depth = {b: c.model_copy(update={"layers": None}) for b, c in typed.backbones.items()}
+    need = doctor.gpu_need(doctor.released_peaks(ROOT), full_depth)
     checks = doctor.machine_checks(machine, "bf16", need)
     doc = lock.load(ROOT, "rehearsal")
     if doc:
@@ -137,7 +140,9 @@ def prepare(work: Path, hf_home: Path, self_test: bool, steps: int) -> Path:
     standins.write(hf_home, needed, log=lambda m: print(m, flush=True))
     print(f"stand-ins in {time.time() - t0:.0f} s", flush=True)
     for prof in (sweep, timing):
-        lock.lock(prof, prof["name"], repo, hf_home=hf_home, log=lambda m: print(m, flush=True))
+        from graftbench.profile_schema import Profile
+
+        lock.lock(Profile.model_validate(prof), prof["name"], repo, hf_home=hf_home, log=lambda m: print(m, flush=True))
     return repo
 
 
@@ -333,8 +338,8 @@ def project(sweep: dict, rates: dict) -> dict:
     hours = {"train_h": 0.0, "load_h": 0.0, "evaluate_h": 0.0, "features_h": 0.0}
     eval_s_per_window = _eval_rates(sweep)
     for cell in cells:
-        b = cell["backbone"]
-        mode = "P1" if grid_cache.cacheable(cell["protocol"])[0] else "P2"
+        b = cell.backbone
+        mode = "P1" if grid_cache.cacheable(cell.protocol)[0] else "P2"
         rate = rates.get((b, mode)) or {}
         hours["train_h"] += (rate.get("s_per_step") or 0) * PAPER_STEPS / 3600
         hours["load_h"] += 2 * (rate.get("load_s") or 0) / 3600
@@ -362,9 +367,9 @@ def _eval_rates(sweep: dict) -> dict[str, float]:
     return out
 
 
-def paper_nodes() -> tuple[list[dict], list]:
+def paper_nodes() -> tuple[list, list]:
     """The paper profile's train cells and features nodes, as its plan has them."""
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(ROOT, "paper", store_root=Path(tempfile.mkdtemp(prefix="gpu-check-store-")))
     return [node.cell for node in ws.nodes["train"]], list(ws.nodes["features"])

@@ -629,8 +629,9 @@ def _smolvla_real(spec: dict):
 
     from lerobot.policies.smolvla import SmolVLAConfig, make_smolvla_pre_post_processors
 
-    from graftbench.backbones.base import Built, GraftSpec, construct
+    from graftbench.backbones.base import Built, GraftSpec
     from graftbench.backbones.features import norm_stats_tensors
+    from graftbench.backbones.loading import construct
     from graftbench.backbones.smolvla import UNIFIED_RESOLUTION, GraftedSmolVLAPolicy, vlm_dir
 
     graft_spec = GraftSpec.from_dict(spec)
@@ -652,8 +653,9 @@ def _pi05_real(spec: dict):
     from transformers import AutoTokenizer
 
     from graftbench.backbones import pi05
-    from graftbench.backbones.base import Built, GraftSpec, construct
+    from graftbench.backbones.base import Built, GraftSpec
     from graftbench.backbones.features import norm_stats_tensors
+    from graftbench.backbones.loading import construct
     from graftbench.backbones.pi05.tiny_patches import tokenizer_dir
 
     graft_spec = GraftSpec.from_dict(spec)

@@ -15,6 +15,8 @@ import os
 import time
 from pathlib import Path
 
+from graftbench.engine import schedule
+
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 from graftbench.data import keys  # noqa: E402  (light: no torch)
 
@@ -48,10 +50,10 @@ def main() -> None:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from graftbench.data.frame_cache import FrameCache, WindowDataset
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(ROOT, "smoke", Path(a.store) if a.store else None)
-    report = ws.run(["split", "frames"])
+    report = schedule.run(ws, ["split", "frames"])
     if report.failed:
         raise SystemExit(f"could not build the smoke data: {report.failed}")
 

@@ -128,7 +128,9 @@ def _prepare(work: Path, hub: Path, steps: int, threads: int) -> Path:
         "runs": [CELL],
     }
     (repo / "profiles" / f"{PROFILE}.yaml").write_text(yaml.safe_dump(prof, sort_keys=False))
-    lock.lock(prof, PROFILE, repo, hf_home=hub, log=print)
+    from graftbench.profile_schema import Profile
+
+    lock.lock(Profile.model_validate(prof), PROFILE, repo, hf_home=hub, log=print)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), str(ROOT)]))
     cmd = [sys.executable, "-m", "graftbench.cli", "run", "--profile", PROFILE, "features", "backbone"]
     cmd += ["--root", str(repo), "--store", str(work / "store"), "--results", str(work / "results")]
@@ -188,26 +190,26 @@ def _child(job: dict) -> int:
 
     torch.set_num_threads(job["threads"])
     repo, work = Path(job["repo"]), Path(job["work"])
-    prof = yaml.safe_load((repo / "profiles" / f"{PROFILE}.yaml").read_text())
+    from graftbench.profile_schema import Profile
+    from graftbench.records import Cell
+
+    prof = Profile.model_validate(yaml.safe_load((repo / "profiles" / f"{PROFILE}.yaml").read_text()))
+    cell = Cell(**CELL)
     folders = _artifacts(work)
     out_of = {
         p: next(f for label, f in folders.items() if label.startswith(p)) for p in ("split", "frames", "features[")
     }
     data = load_data(out_of["split"], out_of["frames"], "spatial")
-    features = features_of(prof["data"]["features"], data.chunk, prof["frames"]["size"])
-    bcfg = dict(prof["backbones"]["pi05"], layers=job["layers"])
-    spec = graft_spec(CELL, bcfg, prof["encoders"]["siglip_base"], prof["train"])
-    new_loader = hasattr(precision, "compute_dtype")
-    dtype = precision.compute_dtype(bcfg["cuda_dtype"], prof["train"]["precision"], "cpu") if new_loader else None
+    features = features_of(prof.data.features, data.chunk, prof.frames.size)
+    bcfg = prof.backbones["pi05"].model_copy(update={"layers": job["layers"]})
+    spec = graft_spec(cell, bcfg, prof.encoders["siglip_base"], prof.train)
+    dtype = precision.compute_dtype(bcfg.cuda_dtype, prof.train.precision, "cpu")
     with remote.pinned(repo, PROFILE):
         t0 = time.perf_counter()
-        remote.folder(bcfg["variant"])  # the files checked against the lock (sha256), once per process
+        remote.folder(bcfg.variant)  # the files checked against the lock (sha256), once per process
         check_s = round(time.perf_counter() - t0, 1)
         t0 = time.perf_counter()
-        if new_loader:
-            built = build_cell(CELL, spec, bcfg, features, data.norm_stats, "cpu", dtype)
-        else:  # an older checkout: no compute dtype, the checkpoint's own config decides
-            built = build_cell(CELL, spec, bcfg, features, data.norm_stats, "cpu")
+        built = build_cell(cell.backbone, spec, bcfg, features, data.norm_stats, "cpu", dtype)
     out = {
         "lock_check_s": check_s,
         "load_s": round(time.perf_counter() - t0, 1),
@@ -222,9 +224,7 @@ def _child(job: dict) -> int:
 
     if job["checkpointing"]:
         built.policy.model.gradient_checkpointing_enable()  # lerobot's own (PI05Config.gradient_checkpointing)
-    recipe = Recipe.for_cell(
-        prof["train"], bcfg["batch"], CELL["seed"], precision.resolve(prof["train"]["precision"], "cpu"), "P1"
-    )
+    recipe = Recipe.for_cell(prof.train, bcfg.batch, cell, precision.resolve(prof.train.precision, "cpu"))
     times: list[float] = []
 
     def timed(iterable, desc):

@@ -1,5 +1,5 @@
 """Wall time and peak memory per node of a profile's last run, from the store's manifests only,
-as a Markdown table (what docs/rehearsal.md records for the rehearsal profile).
+as a Markdown table (what docs/history/rehearsal-log.md records for the rehearsal profile).
 
     python bench/rehearsal_table.py [--profile rehearsal] [--store .graftbench/store]
 

@@ -27,33 +27,31 @@ import torch
 
 from graftbench import lock, remote, safetensors_stream
 from graftbench.atomic import write_json_atomic
-from graftbench.backbones.base import RECIPE_SETTINGS, RECORDED_SETTINGS, GraftSpec
-from graftbench.engine.context import StageContext, plain
+from graftbench.backbones.base import GraftSpec
+from graftbench.backbones.loading import RECIPE_SETTINGS, RECORDED_SETTINGS
+from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
 from graftbench.engine.hashing import canonical_json, sha256_file
+from graftbench.profile_schema import Backbone, DataFeatures
 from graftbench.recipe.cell import build_cell, device, features_of, load_data
 from graftbench.recipe.train import Recipe, fit_node
-from graftbench.registry_schema import NATIVE
 
 PROTOCOL = "native"  # the unmodified tower and connector (graft.protocols)
 SHIPPED_FORMAT = 1  # bases/manifest.json's format number
 REMAKE = "re-create the bases with `make bases` (python -m graftbench.make_bases)"
 
 
-def base_recipe(bcfg: dict, data_features: dict, frames_size: int) -> dict:
+def base_recipe(backbone: Backbone, data_features: DataFeatures, frames_size: int) -> dict:
     """Every profile value a tiny base's training reads: a shipped base must have been made with
-    exactly these (`pretrain.shipped` itself aside). The pretrain block in its typed form without
-    defaults (profile_schema.Pretrain), so a profile that writes `weight_decay: 0.0` out and one that
-    leaves it to the default ask for the same recipe."""
-    from graftbench.profile_schema import Pretrain
-
-    given = {k: v for k, v in (bcfg.get("pretrain") or {}).items() if k != "shipped"}
-    pretrain = Pretrain.model_validate(given).model_dump(mode="json", exclude_defaults=True)
+    exactly these (`pretrain.shipped` itself aside). The pretrain block without its defaults, so a
+    profile that writes `weight_decay: 0.0` out and one that leaves it to the default ask for the
+    same recipe."""
+    pretrain = backbone.pretrain
     return {
-        "variant": bcfg["variant"],
-        "pool_grid": bcfg["pool_grid"],
-        "pretrain": pretrain,
-        "data.features": data_features,
+        "variant": backbone.variant,
+        "pool_grid": backbone.pool_grid,
+        "pretrain": pretrain.model_dump(mode="json", exclude_defaults=True, exclude={"shipped"}) if pretrain else {},
+        "data.features": data_features.model_dump(mode="json"),
         "frames.size": frames_size,
     }
 
@@ -84,10 +82,10 @@ def _first_difference(made: dict, asked: dict, prefix: str = "") -> tuple[str, o
     return prefix.rstrip("."), made, asked
 
 
-def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: dict) -> None:
+def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: Backbone) -> None:
     """Copy the committed base of (name, suite) into ctx.out after checking recipe, data and sha256."""
     field = f"backbones.{name}.pretrain.shipped"
-    relative = bcfg["pretrain"]["shipped"]
+    relative = bcfg.pretrain.shipped
     manifest_path = ctx.root / relative
     train_here = f"set {field}: null to train the base here"
     if not manifest_path.is_file():
@@ -102,7 +100,7 @@ def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: dict) -> None:
         raise ConfigError(
             relative, f"bases.{name}/{suite}", "no such base in the manifest", f"{REMAKE}, or {train_here}"
         )
-    asked = base_recipe(bcfg, plain(ctx.cfg.data.features), ctx.cfg.frames.size)
+    asked = base_recipe(bcfg, ctx.cfg.data.features, ctx.cfg.frames.size)
     if entry["recipe"] != asked:
         key, made, want = _first_difference(entry["recipe"], asked)
         raise ConfigError(
@@ -134,9 +132,9 @@ def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: dict) -> None:
         {
             "backbone": name,
             "suite": suite,
-            "base": f"{bcfg['variant']} trained by `make bases`, shipped in {relative}",
+            "base": f"{bcfg.variant} trained by `make bases`, shipped in {relative}",
             "trained_here": False,
-            "cuda_dtype": bcfg["cuda_dtype"],
+            "cuda_dtype": bcfg.cuda_dtype,
             "recipe_settings": RECIPE_SETTINGS,
             "shipped": {"manifest": relative, "file": entry["file"], "sha256": entry["sha256"]},
             "pretrain": asked["pretrain"],
@@ -146,19 +144,19 @@ def take_shipped(ctx: StageContext, name: str, suite: str, bcfg: dict) -> None:
     ctx.log(f"shipped base {entry['file']} (sha256 {entry['sha256'][:12]}, recipe and training data checked)")
 
 
-def _locked(ctx: StageContext, bcfg: dict) -> dict:
+def _locked(ctx: StageContext, bcfg: Backbone) -> dict:
     """A released checkpoint under the profile's lock: its commit and those of what it loads in turn
     (the SmolVLA VLM, the pi0.5 tokenizer), every file checked now, before any cell loads it; the
     dtypes its weights are stored in (from the safetensors header); and a declared depth reduction
     (`layers`)."""
-    out = {"layers": bcfg["layers"]} if bcfg.get("layers") else {}
+    out = {"layers": bcfg.layers} if bcfg.layers else {}
     with remote.pinned(ctx.root, ctx.profile) as pin:
-        if Path(bcfg["variant"]).is_dir():
-            folder = Path(bcfg["variant"])
+        if Path(bcfg.variant).is_dir():
+            folder = Path(bcfg.variant)
             return {**out, "stored_dtypes": _stored_dtypes(folder), "released_settings": _released_settings(folder)}
         if pin is None:
             return out
-        variant = bcfg["variant"]
+        variant = bcfg.variant
         folder = remote.folder(variant)
         loads = {}
         for more in lock.loaded_in_turn(lock.RemoteInput(variant, "model", "backbone"), folder):
@@ -188,10 +186,10 @@ def _stored_dtypes(folder: Path) -> dict[str, int]:
 
 def run(ctx: StageContext) -> None:
     torch.set_num_threads(ctx.cfg.train.threads)
-    name, suite = ctx.cell["backbone"], ctx.cell["suite"]
-    bcfg = plain(ctx.cfg.backbones[name])
-    pretrain = bcfg.get("pretrain")
-    if pretrain and pretrain.get("shipped"):
+    name, suite = ctx.cell.backbone, ctx.cell.suite
+    bcfg = ctx.cfg.backbones[name]
+    pretrain = bcfg.pretrain
+    if pretrain and pretrain.shipped:
         take_shipped(ctx, name, suite, bcfg)
         return
     if not pretrain:
@@ -199,21 +197,20 @@ def run(ctx: StageContext) -> None:
         doc = {
             "backbone": name,
             "suite": suite,
-            "base": bcfg["variant"],
+            "base": bcfg.variant,
             "trained_here": False,
-            "cuda_dtype": bcfg["cuda_dtype"],
-            "recipe_settings": RECIPE_SETTINGS,  # set on the released config by every cell (backbones.base)
+            "cuda_dtype": bcfg.cuda_dtype,
+            "recipe_settings": RECIPE_SETTINGS,  # set on the released config by every cell (backbones.loading)
         }
         doc.update(_locked(ctx, bcfg))
         write_json_atomic(ctx.out / "base.json", doc)
-        ctx.log(f"base: {bcfg['variant']} as released" + (f" at {doc['revision'][:12]}" if "revision" in doc else ""))
+        ctx.log(f"base: {bcfg.variant} as released" + (f" at {doc['revision'][:12]}" if "revision" in doc else ""))
         return
     data = load_data(ctx.input("split"), ctx.input("frames"), suite)
-    features = features_of(plain(ctx.cfg.data.features), data.chunk, ctx.cfg.frames.size)
+    features = features_of(ctx.cfg.data.features, data.chunk, ctx.cfg.frames.size)
     recipe = Recipe.for_base(pretrain)
-    cell = {"backbone": name, "suite": suite, "encoder": NATIVE, "seed": recipe.seed, "protocol": PROTOCOL}
     dev = device()
-    built = build_cell(cell, GraftSpec(protocol=PROTOCOL, grid=bcfg["pool_grid"]), bcfg, features, data.norm_stats, dev)
+    built = build_cell(name, GraftSpec(protocol=PROTOCOL, grid=bcfg.pool_grid), bcfg, features, data.norm_stats, dev)
     built.policy.requires_grad_(True)
     fitted = fit_node(ctx, built, data, recipe, dev)
     from safetensors.torch import save_file
@@ -229,11 +226,11 @@ def run(ctx: StageContext) -> None:
         {
             "backbone": name,
             "suite": suite,
-            "base": f"{bcfg['variant']} trained here",
+            "base": f"{bcfg.variant} trained here",
             "trained_here": True,
-            "cuda_dtype": bcfg["cuda_dtype"],  # the cells' frozen weights on CUDA; trained here in fp32
+            "cuda_dtype": bcfg.cuda_dtype,  # the cells' frozen weights on CUDA; trained here in fp32
             "recipe_settings": RECIPE_SETTINGS,
-            "pretrain": {k: v for k, v in pretrain.items() if k != "shipped"},
+            "pretrain": pretrain.model_dump(mode="json", exclude={"shipped"}),
             "losses": losses,
         },
     )

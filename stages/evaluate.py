@@ -12,7 +12,7 @@ import json
 import time
 
 from graftbench.atomic import write_json_atomic
-from graftbench.engine.context import StageContext, plain
+from graftbench.engine.context import StageContext
 from graftbench.recipe import mcap_log
 from graftbench.recipe.evaluate import evaluate
 from graftbench.recipe.train import load_trained, peak_memory_mb
@@ -35,31 +35,26 @@ def encoder_weights(built) -> dict:
 
 
 def run(ctx: StageContext) -> None:
-    data, built, grids, dev, prec, how = cell_setup(ctx)
+    setup = cell_setup(ctx)
+    built = setup.built
     train_dir = ctx.input("train")
     load_trained(built, train_dir)
     trained = json.loads((train_dir / "train.json").read_text())
-    cfg = plain(ctx.cfg.evaluate)
+    cfg = ctx.cfg.evaluate
     t0 = time.perf_counter()
     metrics, predictions = evaluate(
-        built,
-        data,
-        grids,
-        cfg["sampling_seed"],
-        cfg["control_seed"],
-        cfg["batch_size"],
-        progress=ctx.progress,
+        built, setup.data, setup.grids, cfg.sampling_seed, cfg.control_seed, cfg.batch_size, progress=ctx.progress
     )
-    ctx.note(wall_s=round(time.perf_counter() - t0, 3), device=dev, **peak_memory_mb(dev))
+    ctx.note(wall_s=round(time.perf_counter() - t0, 3), device=setup.device, **peak_memory_mb(setup.device))
     row = {
-        **ctx.cell,
+        **ctx.cell.model_dump(),
         **metrics,
         "trainable_params": trained["trainable_params"],
         "token_grid": trained.get("token_grid"),  # tokens x width per camera, as the language model sees them
         "steps": trained["steps"],
         **encoder_weights(built),
         "compute_dtype": built.compute_dtype,  # the frozen weights' dtype on this run's device (recipe.precision)
-        "backbone_settings": built.settings,  # compile, checkpointing, decoding steps, attention (backbones.base)
+        "backbone_settings": built.settings,  # compile, checkpointing, decoding steps, attention (backbones.loading)
     }
     write_json_atomic(ctx.out / "run.json", check(ResultRow, row, "run.json"), indent=None)
     mcap_log.write(ctx.out / "run.mcap", trained["losses"], predictions, ctx.cfg.data.features.fps)

@@ -17,7 +17,7 @@ import torch
 from graftbench import remote
 from graftbench.atomic import write_json_atomic
 from graftbench.backbones.base import GraftSpec, frozen_encoder
-from graftbench.engine.context import StageContext, plain
+from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
 from graftbench.graft.interface import GraftedVision, InterfaceSpec
 from graftbench.recipe import grid_cache, precision
@@ -28,10 +28,10 @@ def run(ctx: StageContext) -> None:
     cfg = ctx.cfg
     torch.set_num_threads(cfg.features.threads)
     cell = ctx.cell
-    enc = cfg.encoders[cell["encoder"]]
+    enc = cfg.encoders[cell.encoder]
     spec = GraftSpec(
         protocol="P1",
-        encoder=cell["encoder"],
+        encoder=cell.encoder,
         pretrained=enc.pretrained,
         pretrained_tag=enc.pretrained_tag,
         weights_file=enc.weights_file,
@@ -39,7 +39,7 @@ def run(ctx: StageContext) -> None:
         normalisation=cfg.train.normalisation,
         input_size=cfg.train.encoder_input,
     )
-    data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
+    data = load_data(ctx.input("split"), ctx.input("frames"), cell.suite)
     with remote.pinned(ctx.root, ctx.profile):  # pretrained timm weights at their locked commit
         encoder = frozen_encoder(spec)
     # the cells' own preprocessing (resize, normalisation); the 1x1 head is never called
@@ -49,7 +49,7 @@ def run(ctx: StageContext) -> None:
     frames = np.unique(np.concatenate([data.train, data.val]))
     dev = device()
     try:
-        prec = precision.resolve(plain(cfg.train.precision), "cuda" if dev == "cuda" else "cpu")
+        prec = precision.resolve(cfg.train.precision, "cuda" if dev == "cuda" else "cpu")
     except ValueError as exc:
         raise ConfigError(ctx.profile_path, "train.precision", str(exc), "bf16, fp16 or fp32, per device") from None
     t0 = time.perf_counter()
@@ -70,11 +70,11 @@ def run(ctx: StageContext) -> None:
         ctx.out / "features.json",
         {
             **meta,
-            "encoder": cell["encoder"],
+            "encoder": cell.encoder,
             "pretrained_tag": encoder.pretrained_tag,
             "hf_hub_id": encoder.hf_hub_id,
             "pretrained": spec.pretrained,
-            "suite": cell["suite"],
+            "suite": cell.suite,
             "normalisation": spec.normalisation,
         },
     )

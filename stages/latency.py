@@ -16,7 +16,7 @@ import time
 
 import torch
 
-from graftbench.engine.context import StageContext, plain
+from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import NATIVE, build_encoder, parameter_count
 from graftbench.recipe.precision import autocast
 
@@ -48,24 +48,24 @@ def measure(encoder, device: str, size: int, iterations: int, warmup: int, preci
 
 
 def run(ctx: StageContext) -> None:
-    cfg = plain(ctx.cfg.latency)
-    threads = cfg["threads"]
+    cfg = ctx.cfg.latency
+    threads = cfg.threads
     torch.set_num_threads(threads)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     configured = ctx.cfg.encoders
     names = [e for e in configured if e != NATIVE]  # every candidate the profile configures
     result = {
         "device": device_label(device, threads),
-        "size": cfg["size"],
-        "iterations": cfg["iterations"],
-        "warmup": cfg["warmup"],
+        "size": cfg.size,
+        "iterations": cfg.iterations,
+        "warmup": cfg.warmup,
         "encoders": {},
     }
     for name in ctx.progress(names, "encoders"):
         encoder = build_encoder(name, pretrained=False, pretrained_tag=configured[name].pretrained_tag)
         encoder = encoder.to(device)
         result["encoders"][name] = {
-            "latency_ms": measure(encoder, device, cfg["size"], cfg["iterations"], cfg["warmup"]),
+            "latency_ms": measure(encoder, device, cfg.size, cfg.iterations, cfg.warmup),
             "params_m": parameter_count(encoder) / 1e6,
             "pretrained_tag": encoder.pretrained_tag,  # the weights the table's other columns are of
             "hf_hub_id": encoder.hf_hub_id,

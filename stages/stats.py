@@ -22,8 +22,9 @@ import numpy as np
 
 from graftbench import lock
 from graftbench.atomic import write_json_atomic
-from graftbench.engine.context import StageContext, plain
+from graftbench.engine.context import StageContext
 from graftbench.graft.encoders import facts
+from graftbench.profile_schema import Bootstrap
 from graftbench.recipe import mcap_log
 from graftbench.records import ResultRow, StatsRecord, check
 from graftbench.stats import bootstrap, calibration, coverage, figures, latex, power, released, tables
@@ -85,7 +86,7 @@ def compute(
     rows: list[dict],
     gaps: dict,
     latency: dict,
-    boot_cfg: dict,
+    boot: Bootstrap,
     study: dict,
     profile: str,
     source: str,
@@ -125,7 +126,7 @@ def compute(
         "pooling": {
             head: tables.protocol_pairs(rows, head, "avgpool_ablation", seed) for head in ("attnpool", "perceiver")
         },
-        "bootstrap": bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"], [pair]),
+        "bootstrap": bootstrap.paired_cell_intervals(rows, boot.resamples, boot.seed, [pair]),
         "seed_sufficiency": tables.seed_sufficiency(summary),
         "released_claims": {
             "pass": sum(r.status == "pass" for r in checked),
@@ -135,7 +136,7 @@ def compute(
         "released_comparison": _comparison(rows, profile, source, RANDOM_WEIGHTS_CAVEAT if random else "", printed),
         # how often the ranking tests would recover a true order at 2-10 seeds, given the seed noise
         # of these rows and of the study's printed table (stats.power; simulated, no training)
-        "power": power.power_section(rows, released_cells(printed), boot_cfg["seed"]),
+        "power": power.power_section(rows, released_cells(printed), boot.seed),
     }
 
 
@@ -153,6 +154,18 @@ def _comparison(rows: list[dict], profile: str, source: str, caveat: str, values
 
 
 def write_tables(stats: dict, out) -> list[str]:
+    """generated/: every table, the two notes of the report's first page and numbers.tex (the
+    macros the report's text reads); returns the files written."""
+    parts = _tables(stats)
+    for name, text in parts.items():
+        (out / name).write_text(text)
+    _write_notes(stats, out)
+    _write_numbers(stats, out)
+    return sorted(parts) + ["numbers.tex", "profile_note.tex", "coverage_note.tex"]
+
+
+def _tables(stats: dict) -> dict[str, str]:
+    """{file name: LaTeX} of every table the stats give (the calibration section where they have one)."""
     imagenet = {e: facts(e).get("imagenet_top1") for e in stats["latency"]["encoders"]}
     pair = tuple(stats["study"]["headline_pair"])
     controls = stats["study"]["controls"]
@@ -201,30 +214,37 @@ def write_tables(stats: dict, out) -> list[str]:
     }
     if stats.get("calibration"):
         parts["tab_calibration.tex"] = latex.calibration_section(stats["calibration"])
-    for name, text in parts.items():
-        (out / name).write_text(text)
+    return parts
+
+
+def _write_notes(stats: dict, out) -> None:
+    """profile_note.tex (what the profile's numbers are: "Read this first") and coverage_note.tex
+    (what the run leaves out); each empty where there is nothing to say."""
     note = stats["note"].replace("_", r"\_")
     if stats.get("from_release"):
         note += (" " if note else "") + RELEASED_HEADS_NOTE
     (out / "profile_note.tex").write_text(
         (r"\noindent\fbox{\parbox{\linewidth}{\textbf{Read this first.} " + note + "}}\n") if note else ""
     )
-    left_out = coverage.note(stats["coverage"], latex._esc) if "coverage" in stats else ""
+    left_out = coverage.note(stats["coverage"], latex.esc) if "coverage" in stats else ""
     (out / "coverage_note.tex").write_text(
         (r"\par\medskip\noindent\fbox{\parbox{\linewidth}{\textbf{What this run leaves out.} " + left_out + "}}\n")
         if left_out
         else ""
     )
+
+
+def _write_numbers(stats: dict, out) -> None:
+    """numbers.tex: the run's figures as LaTeX macros."""
     macros = {
         "ReportProfile": stats["profile"],
         "ResultRows": str(stats["source"]["rows"]),
         "ResultsDigest": stats["source"]["sha256"][:12],
         "ClaimsPass": str(stats["released_claims"]["pass"]),
         "ClaimsFail": str(stats["released_claims"]["fail"]),
-        "LatencyDevice": latex._esc(stats["latency"]["device"]),
+        "LatencyDevice": latex.esc(stats["latency"]["device"]),
     }
     (out / "numbers.tex").write_text("".join(f"\\newcommand{{\\{k}}}{{{v}}}\n" for k, v in macros.items()))
-    return sorted(parts) + ["numbers.tex", "profile_note.tex", "coverage_note.tex"]
 
 
 def run(ctx: StageContext) -> None:
@@ -241,12 +261,12 @@ def run(ctx: StageContext) -> None:
         rows,
         gaps,
         latency,
-        plain(ctx.cfg.stats.bootstrap),
+        ctx.cfg.stats.bootstrap,
         ctx.freeze["study"],
         ctx.profile,
         ref,
         ctx.root / "paper" / "released.yaml",
-        random_weights(plain(ctx.cfg.encoders), plain(ctx.cfg.backbones)) or standin,
+        random_weights(ctx.cfg.encoders, ctx.cfg.backbones) or standin,
         STANDIN_NOTE.format(profile=ctx.profile) if standin else None,
     )
     # which registered cells the rows hold: a profile that runs a part of the study (the tour) says
@@ -254,7 +274,7 @@ def run(ctx: StageContext) -> None:
     stats["coverage"] = coverage.coverage(rows, ctx.freeze, ctx.cfg.stats.rest)
     planted = ctx.cfg.stats.calibration
     if planted:  # the calibration profile: is the order planted by construction recovered?
-        stats["calibration"] = calibration.check(rows, plain(planted), plain(ctx.cfg.stats.bootstrap))
+        stats["calibration"] = calibration.check(rows, planted, ctx.cfg.stats.bootstrap)
     digest = hashlib.sha256(rows_text.encode()).hexdigest()
     stats["data"] = data_checks(ctx.input("fetch") / "datasets.json", ctx.root, lock.load(ctx.root, ctx.profile))
     stats["data_ok"] = all(r["status"] == "pass" for r in stats["data"])

@@ -8,40 +8,53 @@ run resumed from and the device go to the node's manifest (`ctx.note`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 
 from graftbench import remote
-from graftbench.backbones.base import load_base_weights
-from graftbench.engine.context import StageContext, plain
+from graftbench.backbones.base import Built
+from graftbench.backbones.loading import load_base_weights
+from graftbench.engine.context import StageContext
 from graftbench.engine.errors import ConfigError
 from graftbench.recipe import grid_cache, precision
-from graftbench.recipe.cell import build_cell, device, features_of, graft_spec, load_data, load_summary
+from graftbench.recipe.cell import CellData, build_cell, device, features_of, graft_spec, load_data, load_summary
 from graftbench.recipe.train import Recipe, fit_node, save_result
 
 
-def cell_setup(ctx: StageContext):
-    """What train and evaluate both need for a cell: its data, built policy, encoder-grid source,
-    device and precision, and how its encoder runs (a sentence)."""
+@dataclasses.dataclass
+class CellSetup:
+    """What train and evaluate both need for a cell."""
+
+    data: CellData
+    built: Built
+    grids: grid_cache.GridCache | grid_cache.ConstantGrid | None  # None: the encoder runs online
+    device: str
+    precision: str  # train.precision resolved for the device
+    encoder_path: str  # how the encoder runs, as a sentence ("feature cache", "online encoder: ...")
+
+
+def cell_setup(ctx: StageContext) -> CellSetup:
+    """The cell's data, built policy, encoder-grid source, device and precision."""
     cfg, cell = ctx.cfg, ctx.cell
     torch.set_num_threads(cfg.train.threads)
-    backbone_cfg = plain(cfg.backbones[cell["backbone"]])
-    train_cfg = plain(cfg.train)
-    data = load_data(ctx.input("split"), ctx.input("frames"), cell["suite"])
-    features = features_of(plain(cfg.data.features), data.chunk, cfg.frames.size)
-    spec = graft_spec(cell, backbone_cfg, plain(cfg.encoders[cell["encoder"]]), train_cfg)
+    backbone, train = cfg.backbones[cell.backbone], cfg.train
+    data = load_data(ctx.input("split"), ctx.input("frames"), cell.suite)
+    features = features_of(cfg.data.features, data.chunk, cfg.frames.size)
+    spec = graft_spec(cell, backbone, cfg.encoders[cell.encoder], train)
     dev = device()
     try:
-        prec = precision.resolve(train_cfg["precision"], dev)
+        prec = precision.resolve(train.precision, dev)
     except ValueError as exc:
         raise ConfigError(ctx.profile_path, "train.precision", str(exc), "bf16, fp16 or fp32, per device") from None
     try:
-        dtype = precision.compute_dtype(backbone_cfg["cuda_dtype"], train_cfg["precision"], dev)
+        dtype = precision.compute_dtype(backbone.cuda_dtype, train.precision, dev)
     except ValueError as exc:
         raise ConfigError(
-            ctx.profile_path, f"backbones.{cell['backbone']}.cuda_dtype", str(exc), "bf16 with bf16 autocast, or fp32"
+            ctx.profile_path, f"backbones.{cell.backbone}.cuda_dtype", str(exc), "bf16 with bf16 autocast, or fp32"
         ) from None
     with remote.pinned(ctx.root, ctx.profile):  # a released checkpoint, timm weights: at their locked commits
-        built = build_cell(cell, spec, backbone_cfg, features, data.norm_stats, dev, dtype, prec)
+        built = build_cell(cell.backbone, spec, backbone, features, data.norm_stats, dev, dtype, prec)
     line, facts = load_summary(built, dev)  # the cast to the compute dtype happened at load
     ctx.log(line)
     ctx.note(**facts)
@@ -50,27 +63,23 @@ def cell_setup(ctx: StageContext):
         from safetensors.torch import load_file
 
         load_base_weights(built.policy, load_file(base / "base.safetensors"))
-    ok, why = grid_cache.cacheable(cell["protocol"])
+    ok, why = grid_cache.cacheable(cell.protocol)
     grids = None
     if ok and built.vision.spec.image_control == "zero":
         grids = grid_cache.ConstantGrid(built, features.image_size, len(features.cameras))
     elif ok:
         grids = grid_cache.GridCache(ctx.input("features"))
-    return data, built, grids, dev, prec, ("feature cache" if grids is not None else f"online encoder: {why}")
+    how = "feature cache" if grids is not None else f"online encoder: {why}"
+    return CellSetup(data, built, grids, dev, prec, how)
 
 
 def run(ctx: StageContext) -> None:
-    data, built, grids, dev, prec, how = cell_setup(ctx)
+    setup = cell_setup(ctx)
+    built, dev, prec = setup.built, setup.device, setup.precision
     trainable = sum(p.numel() for p in built.policy.parameters() if p.requires_grad)
-    ctx.log(f"{trainable:,} trainable parameters; {how}; {prec} on {dev}")
-    recipe = Recipe.for_cell(
-        plain(ctx.cfg.train),
-        plain(ctx.cfg.backbones[ctx.cell["backbone"]].batch),
-        int(ctx.cell["seed"]),
-        prec,
-        ctx.cell["protocol"],
-    )
-    fitted = fit_node(ctx, built, data, recipe, dev, vision=built.vision, grids=grids)
+    ctx.log(f"{trainable:,} trainable parameters; {setup.encoder_path}; {prec} on {dev}")
+    recipe = Recipe.for_cell(ctx.cfg.train, ctx.cfg.backbones[ctx.cell.backbone].batch, ctx.cell, prec)
+    fitted = fit_node(ctx, built, setup.data, recipe, dev, vision=built.vision, grids=setup.grids)
     save_result(
         built,
         ctx.out,
@@ -79,7 +88,7 @@ def run(ctx: StageContext) -> None:
             "steps": recipe.steps,
             "trainable_params": trainable,
             "token_grid": built.token_grid(),
-            "encoder_path": how,
+            "encoder_path": setup.encoder_path,
         },
     )
     ctx.log(f"loss {fitted.losses[0]:.4f} -> {fitted.losses[-1]:.4f} in {fitted.wall_s:.1f}s")

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from graftbench.engine import schedule
+
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
@@ -84,11 +86,11 @@ def _one_thread():
 @pytest.fixture(scope="session")
 def smoke(tmp_path_factory):
     """Workspace of the smoke profile with fetch, split and frames done (about a minute, once)."""
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     store = tmp_path_factory.mktemp("smoke-store")
     ws = Workspace(ROOT, "smoke", store_root=store)
-    report = ws.run(["split", "frames"])
+    report = schedule.run(ws, ["split", "frames"])
     assert not report.failed, report.failed
     return ws
 
@@ -98,7 +100,7 @@ def reduced_run(base: str, name: str, matrix: dict, store: Path, folder: Path, t
     on `store` (the session's smoke store, so its data, frames and bases are reused)."""
     import yaml
 
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     profile = yaml.safe_load((ROOT / "profiles" / f"{base}.yaml").read_text())
     profile.update(name=name, matrix=matrix)
@@ -107,7 +109,7 @@ def reduced_run(base: str, name: str, matrix: dict, store: Path, folder: Path, t
     path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump(profile))
     ws = Workspace(ROOT, str(path), store_root=store)
-    report = ws.run(list(targets))
+    report = schedule.run(ws, list(targets))
     assert not report.failed, report.failed
     return ws
 
@@ -142,7 +144,7 @@ SMOKE_CELLS = {  # cheap cells (RepViT features cost seconds): one per backbone
 def evaluated(smoke):
     """The smoke workspace with one evaluated cell per backbone."""
     # one run for both cells, so the profile's two workers train their two tiny bases side by side
-    report = smoke.run(["evaluate"], only=";".join(SMOKE_CELLS.values()))
+    report = schedule.run(smoke, ["evaluate"], only=";".join(SMOKE_CELLS.values()))
     assert not report.failed, report.failed
     return smoke
 

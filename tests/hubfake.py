@@ -20,6 +20,7 @@ import shutil
 from pathlib import Path
 
 from graftbench import lock, standins
+from graftbench.profile_schema import Profile
 
 SMOLVLA, PI05, SMOLVLM = standins.SMOLVLA, standins.PI05, standins.SMOLVLM
 SPATIAL, OBJECT, PALIGEMMA = standins.SPATIAL, standins.OBJECT, standins.PALIGEMMA
@@ -134,7 +135,7 @@ def repo(home: Path, repo_type: str, repo_id: str, files: dict, refs=("main",), 
 
 
 def encoder_repos(profile: dict) -> list[str]:
-    return [e.repo_id for e in lock.remote_inputs(profile) if e.role.startswith("encoders.")]
+    return [e.repo_id for e in lock.remote_inputs(Profile.model_validate(profile)) if e.role.startswith("encoders.")]
 
 
 def paper_repos(home: Path, profile: dict, *, spatial_main: str = "v2.0", pi05_config: str | None = None) -> None:

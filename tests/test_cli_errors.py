@@ -16,6 +16,7 @@ import yaml
 
 from graftbench import cli
 from graftbench.engine.errors import ConfigError, FreezeViolation, GraftbenchError, StoreError
+from graftbench.records import Cell
 from tests.conftest import copy_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,6 +58,21 @@ def test_unknown_stage_lists_the_stages(repo, verb):
     line = one_line(graftbench(repo, verb, "trian"), 2)
     assert "unknown stage 'trian'" in line and "did you mean 'train'?" in line
     assert "fetch" in line and "evaluate" in line
+
+
+def test_status_and_a_dry_run_refuse_what_a_run_refuses_in_the_same_line(tmp_path):
+    """The paper profile before it is locked: run, run --dry-run and status stop on the same line."""
+    bare = tmp_path / "repo"
+    copy_study(bare, locks=False)
+    lines = {
+        " ".join(argv): one_line(graftbench(bare, *argv, "--profile", "paper"), 2)
+        for argv in (["run"], ["run", "--dry-run"], ["status"])
+    }
+    assert len(set(lines.values())) == 1, lines
+    assert "profile paper has" in lines["status"] and "no lock" in lines["status"]
+    outside = "matrix.runs=[{protocol: P1, seed: [7]}]"  # seed 7 is not pre-registered
+    refusals = {verb: one_line(graftbench(bare, verb, "--set", outside), 3) for verb in ("run", "status")}
+    assert refusals["run"] == refusals["status"] and "seed=7 is not pre-registered" in refusals["run"], refusals
 
 
 def test_unknown_profile_lists_the_profiles(repo):
@@ -228,7 +244,7 @@ def test_main_prints_one_line_and_the_exit_code(monkeypatch, capsys, exc, code, 
     def boom(args):
         raise exc
 
-    monkeypatch.setattr(cli, "cmd_dag", boom)
+    monkeypatch.setattr(cli.parser, "cmd_dag", boom)
     assert cli.main(["dag"]) == code
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("graftbench: "), err
@@ -292,7 +308,9 @@ def _fake_ws(tmp_path: Path, evaluated: bool = True):
     _mcap(out / "run.mcap")
     cell = dict(item.split("=") for item in CELL.split(","))
     cell["seed"] = int(cell["seed"])
-    node = SimpleNamespace(cell=cell, cell_id=CELL, label=f"evaluate[{CELL}]", stage=SimpleNamespace(name="evaluate"))
+    node = SimpleNamespace(
+        cell=Cell(**cell), axes=cell, cell_id=CELL, label=f"evaluate[{CELL}]", stage=SimpleNamespace(name="evaluate")
+    )
     store = SimpleNamespace(
         read_ref=lambda profile, stage, cell_id: {"key": key} if evaluated and stage == "evaluate" else None,
         manifest=lambda k: SimpleNamespace(key=k) if k == key else None,

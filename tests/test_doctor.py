@@ -14,8 +14,11 @@ import yaml
 from huggingface_hub import constants
 
 from graftbench import cli, doctor, lock
+from graftbench.engine import schedule
 from graftbench.engine.errors import GraftbenchError
-from graftbench.engine.runner import Workspace
+from graftbench.engine.nodes import RunOptions
+from graftbench.engine.workspace import Workspace
+from graftbench.profile_schema import Profile
 from tests.conftest import pinned_tag
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +62,7 @@ def fake_machine(monkeypatch, cuda_build="13.0", driver="580.65.06", driver_cuda
     monkeypatch.setattr(nvml, "system_get_driver_version", lambda: driver)
     monkeypatch.setattr(nvml, "system_get_cuda_driver_version", lambda: driver_cuda)
     monkeypatch.setattr(nvml, "shutdown", lambda: None)
-    monkeypatch.setattr(doctor, "PROC_DRIVER_VERSION", Path("/nonexistent/nvidia/version"))
+    monkeypatch.setattr(doctor.machine, "PROC_DRIVER_VERSION", Path("/nonexistent/nvidia/version"))
 
 
 @pytest.fixture
@@ -83,7 +86,7 @@ def write_lock(root: Path, profile: str = "paper", size: int = 1000) -> dict:
     data = yaml.safe_load((root / "profiles" / f"{profile}.yaml").read_text())
     entries = {}
     for entry in [
-        *lock.remote_inputs(data),
+        *lock.remote_inputs(Profile.model_validate(data)),
         lock.RemoteInput(lock.PI05_TOKENIZER, "model", "backbones.pi05 (tokenizer)"),
     ]:
         files = {"meta/info.json": {"size": 2, "sha256": "0" * 64}} if entry.repo_type == "dataset" else {}
@@ -370,12 +373,11 @@ def test_the_smoke_profile_s_preflight_touches_no_gpu(monkeypatch, repo, tmp_pat
     def no_probe():
         raise AssertionError("the smoke preflight probed the GPU")
 
-    monkeypatch.setattr(doctor, "probe_machine", no_probe)
+    monkeypatch.setattr(doctor.report, "probe_machine", no_probe)
     ws = workspace(repo, tmp_path, "smoke")
     assert ws.profile.get("executor").get("require_cuda", False) is False
-    doctor.preflight(ws)
-    ws.run_options = {"executor": "local", "dry_run": False}
-    doctor.preflight(ws)
+    doctor.preflight(ws, RunOptions())
+    doctor.preflight(ws, RunOptions(dry_run=True))
 
 
 def test_the_smoke_profile_s_preflight_imports_no_torch(repo, tmp_path):
@@ -383,10 +385,10 @@ def test_the_smoke_profile_s_preflight_imports_no_torch(repo, tmp_path):
     import subprocess
 
     code = (
-        "import sys; from pathlib import Path; from graftbench.engine.runner import Workspace; "
-        "from graftbench import doctor; "
+        "import sys; from pathlib import Path; from graftbench.engine.workspace import Workspace; "
+        "from graftbench import doctor; from graftbench.engine.nodes import RunOptions; "
         f"ws = Workspace(Path({str(repo)!r}), 'smoke', store_root=Path({str(tmp_path / 's')!r})); "
-        "ws.run_options = {'executor': 'local', 'dry_run': False}; doctor.preflight(ws); "
+        "doctor.preflight(ws, RunOptions()); "
         "print('torch' in sys.modules)"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -399,18 +401,18 @@ def test_the_paper_run_is_refused_in_one_line_without_cuda(monkeypatch, repo, hu
     write_lock(repo)
     ws = workspace(repo, tmp_path)
     with pytest.raises(GraftbenchError) as err:
-        ws.run()
+        schedule.run(ws)
     line = str(err.value)
     assert err.value.exit_code == 1 and "\n" not in line
     assert f"{repo}/profiles/paper.yaml: executor.require_cuda: profile paper needs a CUDA GPU: NVIDIA driver" in line
     assert "supports CUDA 12.8" in line and "--set executor.require_cuda=false" in line
     assert not (tmp_path / "store" / "objects").exists() or not any((tmp_path / "store" / "objects").iterdir())
     # a dry run runs nothing, so the machine is not asked
-    assert "fetch" in ws.run(dry_run=True).would_run[0]
+    assert "fetch" in schedule.run(ws, dry_run=True).would_run[0]
     # on CPU anyway, by choice
     ws = workspace(repo, tmp_path, overrides=[("executor.require_cuda", False)])
-    ws.run_options = {"executor": "local", "dry_run": False}
-    doctor.preflight(ws)
+    options = RunOptions(executor="local")
+    doctor.preflight(ws, options)
 
 
 def test_the_paper_preflight_names_every_failing_check(monkeypatch, repo, hub, tmp_path, capsys):
@@ -418,9 +420,9 @@ def test_the_paper_preflight_names_every_failing_check(monkeypatch, repo, hub, t
     write_lock(repo)
     monkeypatch.delenv("HF_TOKEN")
     ws = workspace(repo, tmp_path)
-    ws.run_options = {"executor": "local", "dry_run": False}
+    options = RunOptions(executor="local")
     with pytest.raises(GraftbenchError) as err:
-        doctor.preflight(ws)
+        doctor.preflight(ws, options)
     line = str(err.value)
     assert "this machine is not ready for profile paper: " in line
     for part in ("bf16: no native bf16", "gpu memory: 0: 15.0 GB free", "hub token: not set"):
@@ -429,7 +431,7 @@ def test_the_paper_preflight_names_every_failing_check(monkeypatch, repo, hub, t
     # healthy: the report goes to stderr, once, and the run goes on
     fake_machine(monkeypatch)
     monkeypatch.setenv("HF_TOKEN", "hf_x")
-    doctor.preflight(ws)
+    doctor.preflight(ws, options)
     err_lines = capsys.readouterr().err.splitlines()
     assert len(err_lines) == 8 and all(line.startswith("doctor: ") for line in err_lines)
 
@@ -440,16 +442,16 @@ def test_a_slurm_submission_checks_disk_and_token_here_and_the_gpu_on_the_node(
     def no_probe():
         raise AssertionError("the submitting host's GPU was probed")
 
-    monkeypatch.setattr(doctor, "probe_machine", no_probe)
+    monkeypatch.setattr(doctor.report, "probe_machine", no_probe)
     write_lock(repo)
     ws = workspace(repo, tmp_path)
-    ws.run_options = {"executor": "slurm", "dry_run": False}
-    doctor.preflight(ws)
+    options = RunOptions(executor="slurm")
+    doctor.preflight(ws, options)
     err = capsys.readouterr().err
     assert "srun -p gpu --gpus=1 .venv/bin/graftbench doctor --profile paper" in err
     monkeypatch.delenv("HF_TOKEN")
     with pytest.raises(GraftbenchError, match="hub token: not set"):
-        doctor.preflight(ws)
+        doctor.preflight(ws, options)
 
 
 def test_the_rehearsal_profile_does_not_require_cuda():

@@ -16,6 +16,7 @@ import yaml
 
 from graftbench import hub, lock, standins
 from graftbench.engine.errors import ConfigError
+from graftbench.profile_schema import Profile
 from tests import hubfake
 from tests.conftest import ROOT
 
@@ -39,7 +40,7 @@ def _datasets_only(**suite) -> dict:
 
 
 def test_the_paper_profile_has_ten_remote_inputs_once_locked(hub_cache, repo):
-    doc = lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)
+    doc = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)
     inputs = doc["inputs"]
     assert set(inputs) >= {
         "lerobot/libero_spatial_image",
@@ -61,7 +62,7 @@ def test_the_paper_profile_has_ten_remote_inputs_once_locked(hub_cache, repo):
 
 
 def test_only_the_files_the_code_reads_are_locked(hub_cache, repo):
-    inputs = lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)["inputs"]
+    inputs = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)["inputs"]
     every = {rel for e in inputs.values() for rel in e["files"]}
     for repo_id, entry in inputs.items():  # the real repositories' unread files, placeholders here
         unread = set(standins.UNREAD.get(repo_id, ())) | {"README.md", "policy_preprocessor.json"}
@@ -83,7 +84,7 @@ def test_only_the_files_the_code_reads_are_locked(hub_cache, repo):
 
 
 def test_safetensors_dtypes_and_parameters_come_from_the_header(hub_cache, repo):
-    inputs = lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)["inputs"]
+    inputs = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)["inputs"]
     assert inputs[hubfake.SMOLVLA]["safetensors"] == {
         "model.safetensors": {"dtypes": {"BF16": 12, "F32": 3}, "parameters": 15}
     }
@@ -123,7 +124,9 @@ def test_the_dataset_ref_follows_lerobot_s_rule(refs, chosen):
 
 def test_v3_on_main(tmp_path, repo):
     commit = hubfake.repo(tmp_path / "hf", "dataset", hubfake.SPATIAL, hubfake.dataset_files())
-    entry = lock.lock(_datasets_only(), "p", repo, hf_home=tmp_path / "hf", **QUIET)["inputs"][hubfake.SPATIAL]
+    entry = lock.lock(Profile.model_validate(_datasets_only()), "p", repo, hf_home=tmp_path / "hf", **QUIET)["inputs"][
+        hubfake.SPATIAL
+    ]
     assert entry["revision"] == commit and entry["resolved_from"] == "main"
     assert "README.md" not in entry["files"] and "data/chunk-000/file-000.parquet" in entry["files"]
 
@@ -133,7 +136,9 @@ def test_main_at_v2_with_a_v3_tag_resolves_to_the_tag(tmp_path, repo, legacy):
     home = tmp_path / "hf"
     main = hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.legacy_files(legacy), ["main"])
     tagged = hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.dataset_files(), ["v3.0"], replace=False)
-    entry = lock.lock(_datasets_only(), "p", repo, hf_home=home, **QUIET)["inputs"][hubfake.SPATIAL]
+    entry = lock.lock(Profile.model_validate(_datasets_only()), "p", repo, hf_home=home, **QUIET)["inputs"][
+        hubfake.SPATIAL
+    ]
     assert entry["revision"] == tagged != main and entry["resolved_from"] == "v3.0"
     assert "meta/episodes.jsonl" not in entry["files"]  # nothing of main's v2 layout
 
@@ -149,7 +154,7 @@ def test_a_v2_only_dataset_is_refused_with_lerobot_s_route(tmp_path, repo, legac
     home = tmp_path / "hf"
     hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.legacy_files(legacy), ["main", legacy])
     with pytest.raises(ConfigError) as err:
-        lock.lock(_datasets_only(), "p", repo, hf_home=home, **QUIET)
+        lock.lock(Profile.model_validate(_datasets_only()), "p", repo, hf_home=home, **QUIET)
     msg = str(err.value)
     assert msg.startswith("lerobot/libero_spatial_image@main (") and "\n" not in msg
     assert f"codebase_version '{legacy}', but lerobot 0.6 reads v3.0" in msg and "no v3.0 tag" in msg
@@ -163,7 +168,9 @@ def test_a_dataset_revision_pinned_in_the_profile_is_locked_as_given(tmp_path, r
     home = tmp_path / "hf"
     main = hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.dataset_files(), ["main"])
     hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.dataset_files(cameras=("a", "b")), ["v3.0"], replace=False)
-    entry = lock.lock(_datasets_only(revision=main), "p", repo, hf_home=home, **QUIET)["inputs"][hubfake.SPATIAL]
+    entry = lock.lock(Profile.model_validate(_datasets_only(revision=main)), "p", repo, hf_home=home, **QUIET)[
+        "inputs"
+    ][hubfake.SPATIAL]
     assert entry["revision"] == main and entry["resolved_from"] == "profile"
 
 
@@ -171,7 +178,7 @@ def test_a_dataset_without_the_profile_s_cameras_is_refused_at_lock_time(tmp_pat
     home = tmp_path / "hf"
     hubfake.repo(home, "dataset", hubfake.SPATIAL, hubfake.dataset_files(cameras=("observation.images.front",)))
     with pytest.raises(ConfigError, match="data.features.cameras: dataset lerobot/libero_spatial_image@"):
-        lock.lock(_datasets_only(), "p", repo, hf_home=home, **QUIET)
+        lock.lock(Profile.model_validate(_datasets_only()), "p", repo, hf_home=home, **QUIET)
 
 
 # ---- checkpoint configs, parsed by the installed lerobot -----------------------------------------
@@ -200,7 +207,7 @@ def test_a_checkpoint_config_lerobot_cannot_read_is_one_line(tmp_path, repo, edi
     home = tmp_path / "hf"
     hubfake.paper_repos(home, PAPER, pi05_config=_pi05_config(**edit))
     with pytest.raises(ConfigError) as err:
-        lock.lock(PAPER, "paper", repo, hf_home=home, **QUIET)
+        lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=home, **QUIET)
     msg = str(err.value)
     assert msg.startswith("lerobot/pi05_base@") and "/config.json: " in msg and "\n" not in msg
     assert named in msg
@@ -210,7 +217,9 @@ def test_a_checkpoint_config_lerobot_cannot_read_is_one_line(tmp_path, repo, edi
 def test_a_config_without_optional_fields_is_locked_with_what_lerobot_filled_in(tmp_path, repo):
     home = tmp_path / "hf"
     hubfake.paper_repos(home, PAPER, pi05_config=_pi05_config(chunk_size=None, compile_model=None))
-    config = lock.lock(PAPER, "paper", repo, hf_home=home, **QUIET)["inputs"][hubfake.PI05]["config"]
+    config = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=home, **QUIET)["inputs"][hubfake.PI05][
+        "config"
+    ]
     assert config["defaulted"] == ["chunk_size", "compile_model"]
 
 
@@ -238,7 +247,7 @@ def test_a_missing_required_field_is_named(tmp_path):
 def test_a_repository_missing_from_the_cache_says_what_to_download(hub_cache, repo):
     shutil.rmtree(standins.repo_folder(hub_cache, "model", hubfake.PALIGEMMA))
     with pytest.raises(ConfigError) as err:
-        lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)
+        lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)
     msg = str(err.value)
     assert "google/paligemma-3b-pt-224: not in this hub cache" in msg
     assert (
@@ -276,7 +285,7 @@ def test_an_unlocked_or_tag_locked_profile_is_refused_before_any_work(hub_cache,
 
 
 def test_a_drifted_file_is_named_with_both_digests(hub_cache, repo):
-    doc = lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)
+    doc = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)
     entry = lock.RemoteInput("lerobot/smolvla_base", "model", "backbones.smolvla")
     _, folder = lock.cached_snapshot(hub_cache, entry)
     lock.verify_files(doc, "lerobot/smolvla_base", folder)
@@ -288,7 +297,7 @@ def test_a_drifted_file_is_named_with_both_digests(hub_cache, repo):
 def test_unread_extra_files_are_ignored_and_readable_ones_refused(hub_cache, repo):
     """A user who downloaded a whole repository: its weights and onnx/ do not matter; a file the
     code would read (AutoTokenizer picks up tokenizer.model) that the lock does not list does."""
-    doc = lock.lock(PAPER, "paper", repo, hf_home=hub_cache, **QUIET)
+    doc = lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=hub_cache, **QUIET)
     _, folder = lock.cached_snapshot(hub_cache, lock.RemoteInput(hubfake.SMOLVLM, "model", "vlm"))
     assert (folder / "onnx" / "vision_encoder.onnx").is_file()  # the placeholders are in the snapshot
     (folder / "onnx" / "extra_export.onnx").write_text("a fuller download")
@@ -301,14 +310,9 @@ def test_unread_extra_files_are_ignored_and_readable_ones_refused(hub_cache, rep
 
 
 def test_the_smoke_profile_has_no_remote_input():
-    assert lock.remote_inputs(yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text())) == []
-
-
-def test_the_backbone_tower_name_is_the_registry_s():
-    from graftbench.lock import BACKBONE_TOWER
-    from graftbench.registry_schema import NATIVE
-
-    assert NATIVE == BACKBONE_TOWER
+    assert (
+        lock.remote_inputs(Profile.model_validate(yaml.safe_load((ROOT / "profiles" / "smoke.yaml").read_text()))) == []
+    )
 
 
 def test_each_role_reads_what_its_loader_reads():
@@ -354,5 +358,5 @@ def test_an_unreadable_metadata_file_is_one_line(tmp_path, repo, broken, said):
     files = hubfake.dataset_files() if target == hubfake.SPATIAL else hubfake.checkpoint_files("smolvla")
     hubfake.repo(home, repo_type, target, {**files, **broken}, ["v3.0" if target == hubfake.SPATIAL else "main"])
     with pytest.raises(ConfigError) as err:
-        lock.lock(PAPER, "paper", repo, hf_home=home, **QUIET)
+        lock.lock(Profile.model_validate(PAPER), "paper", repo, hf_home=home, **QUIET)
     assert said in str(err.value) and str(err.value).startswith(target + "@"), str(err.value)

@@ -15,6 +15,7 @@ import yaml
 
 from graftbench import cli, hub, lock, remote
 from graftbench.engine.errors import ConfigError, StoreError
+from graftbench.profile_schema import Profile
 from tests import hubfake
 from tests.conftest import ROOT
 
@@ -30,7 +31,7 @@ def fake_hub(tmp_path, monkeypatch):
 
 
 def _lock(fake_hub, repo):
-    return lock.lock(PAPER, "paper", repo, log=lambda m: fake_hub.calls.append(("log", "", m)))
+    return lock.lock(Profile.model_validate(PAPER), "paper", repo, log=lambda m: fake_hub.calls.append(("log", "", m)))
 
 
 def _cli_lock(repo, capsys) -> tuple[int, str]:
@@ -48,7 +49,7 @@ def test_the_hub_lock_fetches_only_what_the_code_reads(fake_hub, repo):
     doc = _lock(fake_hub, repo)
     calls = fake_hub.calls
     first_fetch = next(i for i, c in enumerate(calls) if c[0] in ("hf_hub_download", "download"))
-    direct = {e.repo_id for e in lock.remote_inputs(PAPER)}
+    direct = {e.repo_id for e in lock.remote_inputs(Profile.model_validate(PAPER))}
     checked = [i for i, c in enumerate(calls) if c[0] == "auth_check"]
     assert {calls[i][1] for i in checked} == set(doc["inputs"])  # every repository, the two loaded in turn too
     assert all(i < first_fetch for i in checked if calls[i][1] in direct)  # the direct ones before any file

@@ -15,6 +15,8 @@ import yaml
 
 from graftbench import lock, remote, standins
 from graftbench.engine.errors import ConfigError
+from graftbench.engine.hashing import sha256_file
+from graftbench.profile_schema import Profile
 from tests.conftest import ROOT, copy_study
 
 
@@ -54,9 +56,7 @@ def test_published_stand_in_has_the_hub_layout_and_a_content_commit(tmp_path, of
     assert (repo / "refs" / "main").read_text() == commit and lock.COMMIT.fullmatch(commit)
     link = repo / "snapshots" / commit / "sub" / "model.safetensors"
     assert link.is_symlink() and not os.path.isabs(os.readlink(link)) and link.read_text() == "weights"
-    assert commit == standins.standin_commit(
-        {rel: lock.sha256_file(repo / "snapshots" / commit / rel) for rel in files}
-    )
+    assert commit == standins.standin_commit({rel: sha256_file(repo / "snapshots" / commit / rel) for rel in files})
     # the same bytes: the same commit; one byte more: another
     again = standins.publish(offline_cache, "model", "org/name", _stage(tmp_path / "b", files))
     assert again == commit
@@ -90,7 +90,7 @@ def test_the_dataset_stand_ins_cover_two_layouts_and_lock_as_lerobot_resolves_th
     prof = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
     prof["backbones"] = {b: {**cfg, "variant": "tiny"} for b, cfg in prof["backbones"].items()}
     prof["encoders"] = {n: {**cfg, "pretrained": False} for n, cfg in prof["encoders"].items()}
-    doc = lock.lock(prof, "datasets", tmp_path, hf_home=home, log=lambda *a: None)
+    doc = lock.lock(Profile.model_validate(prof), "datasets", tmp_path, hf_home=home, log=lambda *a: None)
     got = doc["inputs"]
     assert got[standins.SPATIAL]["resolved_from"] == "v3.0" and got[standins.SPATIAL]["revision"] == refs["v3.0"]
     assert got[standins.OBJECT]["resolved_from"] == "main"
@@ -101,13 +101,14 @@ def test_the_vlm_and_tokenizer_stand_ins_carry_unread_files_the_lock_skips(tmp_p
     """SmolVLM2's weights and onnx/ exports, PaliGemma's weight shards: in the stand-in snapshots
     under their real names, never in the lock (what SmolVLA and pi0.5 load in turn)."""
     from graftbench import hub
+    from graftbench.lock import resolve
 
     home = tmp_path / "hf"
     standins.write(home, [standins.SMOLVLM, standins.PALIGEMMA], log=lambda *a: None)
     source = hub.CacheSource(home, "graftbench lock")
     for repo_id, reads in ((standins.SMOLVLM, "vlm"), (standins.PALIGEMMA, "tokenizer")):
         entry = lock.RemoteInput(repo_id, "model", f"backbones.x ({reads})", reads)
-        plan, _ = lock._plan(entry, source, {}, "profile")
+        plan, _ = resolve._plan(entry, source, None, "profile")  # a model's plan reads no profile
         snapshot = set(source.listing(entry, plan.commit))
         assert set(standins.UNREAD[repo_id]) <= snapshot  # the placeholders are there
         assert not set(plan.listed) & set(standins.UNREAD[repo_id]), set(plan.listed) & set(standins.UNREAD[repo_id])
@@ -150,8 +151,10 @@ def test_drift_tag_and_missing_snapshot_are_one_line_each(tmp_path, offline_cach
 def test_the_rehearsal_profile_reads_the_paper_inputs():
     rehearsal = yaml.safe_load((ROOT / "profiles" / "rehearsal.yaml").read_text())
     paper = yaml.safe_load((ROOT / "profiles" / "paper.yaml").read_text())
-    assert {e.repo_id for e in lock.remote_inputs(rehearsal)} == {e.repo_id for e in lock.remote_inputs(paper)}
-    assert set(standins.parts()) >= {e.repo_id for e in lock.remote_inputs(paper)} | {
+    assert {e.repo_id for e in lock.remote_inputs(Profile.model_validate(rehearsal))} == {
+        e.repo_id for e in lock.remote_inputs(Profile.model_validate(paper))
+    }
+    assert set(standins.parts()) >= {e.repo_id for e in lock.remote_inputs(Profile.model_validate(paper))} | {
         standins.SMOLVLM,
         standins.PALIGEMMA,
     }

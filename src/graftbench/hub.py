@@ -131,86 +131,90 @@ def errors(repo_id: str, repo_type: str, revision: str | None, again: str, cache
     """huggingface_hub's exceptions as one line each (`again`: the command to run after the fix).
     The order matters: GatedRepoError is a RepositoryNotFoundError, the HTTP errors are OSErrors,
     OfflineModeIsEnabled is a ConnectionError and LocalEntryNotFoundError a FileNotFoundError."""
-    import httpx
-    from huggingface_hub import constants
-    from huggingface_hub.errors import (
-        DisabledRepoError,
-        EntryNotFoundError,
-        GatedRepoError,
-        HfHubHTTPError,
-        LocalEntryNotFoundError,
-        OfflineModeIsEnabled,
-        RepositoryNotFoundError,
-        RevisionNotFoundError,
-    )
-
     at = f"{repo_id}@{revision[:12]}" if revision else repo_id
     page = licence_page(repo_id, repo_type)
+    try:
+        yield
+    except GraftbenchError:
+        raise
+    except Exception as exc:
+        line = _access_error(exc, at, revision, again, page) or _transfer_error(exc, at, again, page, cache)
+        if line is None:
+            raise
+        raise line from None
+
+
+def _access_error(exc: Exception, at: str, revision: str | None, again: str, page: str) -> ConfigError | None:
+    """The repository or revision cannot be had (gated, gone, private, disabled), or None."""
+    from huggingface_hub.errors import DisabledRepoError, GatedRepoError, RepositoryNotFoundError, RevisionNotFoundError
+
+    if isinstance(exc, GatedRepoError):
+        return ConfigError(
+            at,
+            "",
+            "gated: its licence must be accepted, and this machine must send a token of that account",
+            f"accept the licence at {page} (logged in), then `hf auth login` or set HF_TOKEN, and run `{again}` again",
+        )
+    if isinstance(exc, RevisionNotFoundError):
+        return ConfigError(
+            at,
+            "",
+            f"revision {revision} not found on the hub (a deleted tag or branch, or rewritten history)",
+            f"re-lock to a revision that exists (`graftbench lock`), see {page}",
+        )
+    if isinstance(exc, RepositoryNotFoundError):
+        return ConfigError(
+            at,
+            "",
+            "not found on the hub (or private, and no token of this machine has access)",
+            "check the repository id in the profile; for a private repository `hf auth login` or set HF_TOKEN",
+        )
+    if isinstance(exc, DisabledRepoError):
+        return ConfigError(at, "", "disabled by its owner on the hub", "use another copy (data.source)")
+    return None
+
+
+def _transfer_error(exc: Exception, at: str, again: str, page: str, cache: Path | None) -> GraftbenchError | None:
+    """The hub cannot be reached or answers with an error, a listed file is gone, or the disk is
+    full; None for any other exception (it propagates as it is)."""
+    import httpx
+    from huggingface_hub import constants
+    from huggingface_hub.errors import EntryNotFoundError, HfHubHTTPError, LocalEntryNotFoundError, OfflineModeIsEnabled
+
     local = (
         f"lock from a local hub cache instead: `{again} --from-cache HF_HOME` (docs/profiles.md)"
         if again.startswith("graftbench lock")
         else "download it where the hub is reachable and point HF_HOME at that cache"
     )
-    try:
-        yield
-    except GraftbenchError:
-        raise
-    except GatedRepoError:
-        raise ConfigError(
-            at,
-            "",
-            "gated: its licence must be accepted, and this machine must send a token of that account",
-            f"accept the licence at {page} (logged in), then `hf auth login` or set HF_TOKEN, and run `{again}` again",
-        ) from None
-    except RevisionNotFoundError:
-        raise ConfigError(
-            at,
-            "",
-            f"revision {revision} not found on the hub (a deleted tag or branch, or rewritten history)",
-            f"re-lock to a revision that exists (`graftbench lock`), see {page}",
-        ) from None
-    except RepositoryNotFoundError:
-        raise ConfigError(
-            at,
-            "",
-            "not found on the hub (or private, and no token of this machine has access)",
-            "check the repository id in the profile; for a private repository `hf auth login` or set HF_TOKEN",
-        ) from None
-    except DisabledRepoError:
-        raise ConfigError(at, "", "disabled by its owner on the hub", "use another copy (data.source)") from None
-    except (OfflineModeIsEnabled, LocalEntryNotFoundError) as exc:
+    if isinstance(exc, OfflineModeIsEnabled | LocalEntryNotFoundError):
         reason = "HF_HUB_OFFLINE=1 is set" if constants.HF_HUB_OFFLINE else type(exc).__name__
         unset = "unset HF_HUB_OFFLINE on a machine that reaches the hub, or " if constants.HF_HUB_OFFLINE else ""
-        raise ConfigError(at, "", f"the hub cannot be reached ({reason})", unset + local) from None
-    except EntryNotFoundError as exc:  # the remote kind: a file named in the listing is gone
+        return ConfigError(at, "", f"the hub cannot be reached ({reason})", unset + local)
+    if isinstance(exc, EntryNotFoundError):  # the remote kind: a file named in the listing is gone
         said = str(exc).splitlines()[-1][:200]
-        raise ConfigError(
-            at, "", f"a file is missing on the hub ({said})", f"re-lock (`graftbench lock`), see {page}"
-        ) from None
-    except httpx.TransportError as exc:  # DNS, refused connection, proxy, timeout
-        raise ConfigError(
+        return ConfigError(at, "", f"a file is missing on the hub ({said})", f"re-lock (`graftbench lock`), see {page}")
+    if isinstance(exc, httpx.TransportError):  # DNS, refused connection, proxy, timeout
+        return ConfigError(
             at,
             "",
             f"the hub cannot be reached ({type(exc).__name__}: {exc})",
             f"check the network (or HF_ENDPOINT, the proxy), then run `{again}` again; or {local}",
-        ) from None
-    except HfHubHTTPError as exc:
+        )
+    if isinstance(exc, HfHubHTTPError):
         status = exc.response.status_code if exc.response is not None else "?"
         fix = (
             "rate-limited: set HF_TOKEN (authenticated requests have a higher limit) and try again later"
             if status == 429
             else f"the hub may be down (status.huggingface.co): run `{again}` again later"
         )
-        raise ConfigError(at, "", f"the hub answered HTTP {status}", fix) from None
-    except OSError as exc:
-        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            target = cache or constants.HF_HUB_CACHE
-            raise StoreError(
-                str(target),
-                f"no space left while downloading {at}",
-                f"free space, or point HF_HOME (or HF_HUB_CACHE) at a disk with room, then run `{again}` again",
-            ) from None
-        raise
+        return ConfigError(at, "", f"the hub answered HTTP {status}", fix)
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return StoreError(
+            str(cache or constants.HF_HUB_CACHE),
+            f"no space left while downloading {at}",
+            f"free space, or point HF_HOME (or HF_HUB_CACHE) at a disk with room, then run `{again}` again",
+        )
+    return None
 
 
 # ---- sources: the hub, or a local hub cache -------------------------------------------------

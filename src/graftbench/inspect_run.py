@@ -37,7 +37,7 @@ def find_run(ws, run: str):
     wanted = _as_cell(label)
     rerun = f"graftbench run {stage} --only {label} --profile {ws.profile.name}"
     for node in ws.nodes[stage]:
-        named = node.cell_id == label or (wanted is not None and wanted == {k: str(v) for k, v in node.cell.items()})
+        named = node.cell_id == label or (wanted is not None and wanted == {k: str(v) for k, v in node.axes.items()})
         ref = ws.store.read_ref(ws.profile.name, stage, node.cell_id)
         if ref is None:
             if named:
@@ -55,7 +55,7 @@ def find_run(ws, run: str):
                     f"`{rerun}` recomputes it",
                 )
             return node, manifest
-    axes = sorted({k for n in ws.nodes[stage] for k in (n.cell or {})})
+    axes = sorted({k for n in ws.nodes[stage] for k in (n.axes or {})})
     raise ConfigError(
         "RUN",
         "",
@@ -120,7 +120,7 @@ def write_rrd(ws, run: str, episode: int | None, out: Path | None) -> Path:
     predictions = read_log(folder / MCAP_LOG, "/eval/prediction", node.cell_id, rerun)
     losses = read_log(folder / MCAP_LOG, "/train/loss", node.cell_id, rerun)
     episode = _episode(predictions, episode, node.cell_id, folder / MCAP_LOG, rerun)
-    frames = _frames(ws, node.cell["suite"])
+    frames = _frames(ws, node.cell.suite)
     images = FrameCache(frames).images
     import rerun as rr
 

@@ -28,6 +28,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .engine import schedule
+
 MANIFEST = "manifest.json"
 COMPARED = ("file", "size", "sha256", "recipe", "training_data")  # what bit for bit means here
 
@@ -63,17 +65,17 @@ def train_bases(root: Path, profile: str, store: Path, workers: int | None = Non
     """The profile's backbone stage with every `pretrain.shipped` set to null, run into `store`.
     Returns (workspace, manifest path named by the profile)."""
     from .engine.errors import StageFailed
-    from .engine.runner import Workspace
+    from .engine.workspace import Workspace
 
-    plain = Workspace(root, profile, store_root=store)
-    relative = shipped_path(plain)
+    as_shipped = Workspace(root, profile, store_root=store)
+    relative = shipped_path(as_shipped)
     overrides = [
-        (f"backbones.{b}.pretrain.shipped", None)
-        for b in plain.profile.get("backbones")
-        if (plain.profile.get(f"backbones.{b}").get("pretrain") or {}).get("shipped")
+        (f"backbones.{name}.pretrain.shipped", None)
+        for name, backbone in as_shipped.profile.typed.backbones.items()
+        if backbone.pretrain and backbone.pretrain.shipped
     ]
     ws = Workspace(root, profile, store_root=store, overrides=overrides)
-    report = ws.run(["backbone"], workers=workers, only=only)
+    report = schedule.run(ws, ["backbone"], workers=workers, only=only)
     if report.failed:
         label, error = next(iter(report.failed.items()))
         raise StageFailed(label, error)
@@ -94,17 +96,17 @@ def manifest_of(ws, relative: str, folder: Path) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     bases = {}
     for node in ws.nodes["backbone"]:
-        name, suite = node.cell["backbone"], node.cell["suite"]
+        name, suite = node.cell.backbone, node.cell.suite
         trained = out("backbone", node.cell_id)
         file = f"{name}-{suite}.safetensors"
         shutil.copyfile(trained / "base.safetensors", folder / file)
         losses = json.loads((trained / "base.json").read_text())["losses"]
-        bcfg = ws.profile.get(f"backbones.{name}")
+        typed = ws.profile.typed
         bases[f"{name}/{suite}"] = {
             "file": file,
             "size": (folder / file).stat().st_size,
             "sha256": sha256_file(folder / file),
-            "recipe": base_recipe(bcfg, ws.profile.get("data.features"), ws.profile.get("frames.size")),
+            "recipe": base_recipe(typed.backbones[name], typed.data.features, typed.frames.size),
             "training_data": training_data_digest(split, frames, suite),
             "loss": {"first": losses[0], "last_20_mean": sum(losses[-20:]) / min(20, len(losses))},
         }
@@ -148,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="compare with the committed bases instead of writing them")
     a = ap.parse_args(argv)
     from .engine.errors import GraftbenchError
-    from .engine.runner import find_root
+    from .engine.workspace import find_root
 
     root = find_root(Path(a.root))
     sys.path.insert(0, str(root))  # stages/ (base_recipe, training_data_digest)

@@ -135,7 +135,7 @@ class Pretrain(_Section):
     shipped: str | None = None
 
 
-ComputeDtype = Literal["bf16", "fp32"]  # graftbench.backbones.base.COMPUTE_DTYPES
+ComputeDtype = Literal["bf16", "fp32"]  # graftbench.backbones.loading.COMPUTE_DTYPES
 
 
 class Backbone(_Section):

@@ -2,10 +2,12 @@
 and the stats record. A renamed or misspelt field fails where it is written or first read (and
 in the tests), not thirty minutes into a run.
 
-  ResultRow    what the evaluate stage writes per cell (run.json); what stats, controls and the
+  Cell         a cell of the study's matrix (pipeline.yaml `cells:`; BaseCell and FeaturesCell
+               for the bases and features matrices): what a node and its StageContext hold
+  ResultRow    a Cell and what the evaluate stage writes per cell (run.json); what stats, controls and the
                bundle read from the store
   JoinedRow    a line of results/<profile>/runs.jsonl: the row joined with its provenance by the
-               engine (engine/runner.py `joined_row`: cache key, commit, freeze digest, settings,
+               engine (engine/provenance.py `joined_row`: cache key, commit, freeze digest, settings,
                environment, the nodes' notes); what verify, compare, diff, inspect and the release
                bundle read
   StatsRecord  stats.json: the report's statistics, whose top-level sections the tables, the
@@ -35,13 +37,31 @@ class EpisodeSums(_Record):
     n: float
 
 
-class ResultRow(_Record):
-    # the cell's axes (freeze.yaml)
+class BaseCell(_Record):
+    """A cell of the `bases` matrix: one backbone's base for one suite (stages/backbone.py)."""
+
+    backbone: str
+    suite: str
+
+
+class FeaturesCell(_Record):
+    """A cell of the `features` matrix: one encoder's grids of one suite (stages/features.py)."""
+
+    encoder: str
+    suite: str
+
+
+class Cell(_Record):
+    """A cell of the `runs` matrix: the study's axes (freeze.yaml), what train and evaluate read."""
+
     backbone: str
     suite: str
     encoder: str
     seed: int
     protocol: str
+
+
+class ResultRow(Cell):
     # offline action errors on the validation windows (raw units after the post-processor; *_norm
     # in the normalised space the policy predicts in)
     val_mse: float
@@ -56,7 +76,7 @@ class ResultRow(_Record):
     token_grid: str | None  # "<tokens>x<width>" per camera, as the language model receives them
     steps: int
     compute_dtype: str  # the frozen weights' dtype on this run's device (recipe.precision.compute_dtype)
-    # the policy config's settings the recipe fixes or depends on (backbones.base.RECIPE_SETTINGS)
+    # the policy config's settings the recipe fixes or depends on (backbones.loading.RECIPE_SETTINGS)
     backbone_settings: dict[str, Any]
     # which weights the candidate encoder stands for (None for the backbone's own tower)
     pretrained_tag: str | None

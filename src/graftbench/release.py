@@ -7,6 +7,7 @@ format under policies/<cell id>/ (`lerobot_policies`).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
@@ -16,19 +17,22 @@ from .graft.encoders import display_name
 from .stats.compare import random_weights
 from .stats.tables import cell_summary
 
+if TYPE_CHECKING:
+    from .profile_schema import Profile
 
-def model_card(rows: list[dict], profile: dict, freeze: dict, index: dict) -> str:
-    suites = profile["data"]["suites"]
-    backbones = profile["backbones"]
+
+def model_card(rows: list[dict], profile: Profile, freeze: dict, index: dict) -> str:
+    suites = profile.data.suites
+    backbones = profile.backbones
     meta = {
         "library_name": "graftbench",
         "license": "apache-2.0",
         "tags": ["robotics", "lerobot", "vision-language-action", "frozen-backbone-grafting"],
-        "datasets": sorted(s["repo_id"] for s in suites.values() if s.get("kind") == "hub"),
-        "base_model": sorted(c["variant"] for n, c in backbones.items() if not is_local_variant(n, c.get("variant"))),
+        "datasets": sorted(s.repo_id for s in suites.values() if s.kind == "hub"),
+        "base_model": sorted(c.variant for n, c in backbones.items() if not is_local_variant(n, c.variant)),
     }
     meta = {k: v for k, v in meta.items() if v}
-    random = random_weights(profile["encoders"], backbones)
+    random = random_weights(profile.encoders, backbones)
     metric = freeze["study"]["metric"]["primary"]
     lines = [
         "---",
@@ -85,7 +89,8 @@ def lerobot_policies(ws, out, index: dict) -> None:
     from lerobot_policy_graftbench import GraftbenchPolicy, exported_processors
 
     from . import lock
-    from .backbones.base import Built, GraftSpec, load_base_weights
+    from .backbones.base import Built, GraftSpec
+    from .backbones.loading import load_base_weights
     from .recipe.train import load_trained
 
     out = Path(out)
@@ -98,12 +103,12 @@ def lerobot_policies(ws, out, index: dict) -> None:
             continue
         folder = out / item["folder"]
         cell = next(n.cell for n in ws.nodes["train"] if n.label == label)
-        base_label = f"backbone[backbone={cell['backbone']},suite={cell['suite']}]"
+        base_label = f"backbone[backbone={cell.backbone},suite={cell.suite}]"
         base = out / nodes[base_label]["folder"] / "base.safetensors" if base_label in nodes else None
         trained_here = base is not None and base.is_file()
         graft = json.loads((folder / "graft.json").read_text())
         config, tokenizer = policy_config(profile, cell, graft, locked, trained_here)
-        norm_stats = json.loads((split / "norm_stats" / f"{cell['suite']}.json").read_text())
+        norm_stats = json.loads((split / "norm_stats" / f"{cell.suite}.json").read_text())
         policy = GraftbenchPolicy(config, norm_stats=norm_stats, export=True)
         if trained_here:
             load_base_weights(policy.model, load_file(base))
@@ -127,63 +132,27 @@ def policy_config(profile, cell: dict, graft: dict, locked: dict | None, base_tr
 
     `profile` is the engine's Profile (name, path, get(dotted key)); `locked` its lock document
     (None: no lock)."""
-    import timm
-
     from lerobot_policy_graftbench import GraftbenchConfig
 
-    from .backbones.base import ENCODER_INIT_SEED, GraftSpec
-    from .backbones.features import Features
+    from .backbones.base import GraftSpec
 
     spec = GraftSpec.from_dict(graft)
-    name = cell["backbone"]
+    name = cell.backbone
     bcfg = profile.get(f"backbones.{name}")
     variant = bcfg["variant"]
     inputs = (locked or {}).get("inputs", {})
     hub: dict = {}
     frozen: dict = {}
     if spec.uses_candidate_encoder:
-        tag = spec.pretrained_tag  # timm's pinned <architecture>.<tag> (graft.json)
-        hub_id = timm.models.get_pretrained_cfg(tag).hf_hub_id if spec.pretrained else None
-        if spec.weights_file:  # build_encoder reads it whatever `pretrained` says
-            frozen["encoder"] = {"source": "stored"}
-        elif not spec.pretrained:
-            frozen["encoder"] = {"source": "seed", "pretrained_tag": tag, "init_seed": ENCODER_INIT_SEED}
-        elif hub_id in inputs:
-            frozen["encoder"] = {"source": "hub", "repo_id": hub_id, "revision": inputs[hub_id]["revision"]}
-            hub[hub_id] = inputs[hub_id]
-        else:
-            frozen["encoder"] = {"source": "stored"}
-    tokenizer = None
-    if base_trained_here or is_local_variant(name, variant):
-        frozen["backbone"] = {"source": "stored"}
-    elif Path(variant).is_dir():
-        frozen["backbone"] = {"source": "folder", "path": str(variant)}
-    elif variant in inputs:
-        frozen["backbone"] = {"source": "hub", "repo_id": variant, "revision": inputs[variant]["revision"]}
-        # the checkpoint and what it loads in turn (lock.loaded_in_turn): SmolVLA's VLM repository,
-        # pi0.5's tokenizer; that second one is also where the processor's tokenizer comes from
-        role = f"backbones.{name}"
-        mine = {r: e for r, e in inputs.items() if e.get("role") == role or str(e.get("role")).startswith(role + " (")}
-        hub.update(mine)
-        turn = sorted(r for r in mine if r != variant)
-        if len(turn) == 1:
-            tokenizer = {"repo_id": turn[0], **mine[turn[0]]}
-            frozen["tokenizer"] = {"source": "hub", "repo_id": turn[0], "revision": mine[turn[0]]["revision"]}
-    else:
-        raise ConfigError(
-            profile.path,
-            f"backbones.{name}.variant",
-            f"{variant}: a released checkpoint the profile's lock does not pin cannot be referenced by an exported cell",
-            f"lock it (`graftbench lock --profile {profile.name}`), run, then export",
-        )
+        frozen["encoder"], encoder_hub = _frozen_encoder(spec, inputs)
+        hub.update(encoder_hub)
+    backbone_frozen, backbone_hub, tokenizer = _frozen_backbone(profile, name, variant, inputs, base_trained_here)
+    frozen.update(backbone_frozen)
+    hub.update(backbone_hub)
     if hub:
         frozen["hub"] = hub
     chunk = profile.get("split.chunk")
-    feats = profile.get("data.features")
-    features = Features(
-        tuple(feats["cameras"]), feats["state_dim"], feats["action_dim"], chunk, profile.get("frames.size")
-    )
-    inputs_features, output_features = features.policy_features()
+    inputs_features, output_features = _policy_features(profile, chunk)
     config = GraftbenchConfig(
         backbone=name,
         variant=variant,
@@ -199,3 +168,60 @@ def policy_config(profile, cell: dict, graft: dict, locked: dict | None, base_tr
         device="cpu",
     )
     return config, tokenizer
+
+
+def _frozen_encoder(spec, inputs: dict) -> tuple[dict, dict]:
+    """Where the cell's candidate encoder comes from (`frozen_weights.encoder`), and the lock entry
+    of the hub repository it names ({} where none) -> (source, {repo id: lock entry})."""
+    import timm
+
+    from .backbones.base import ENCODER_INIT_SEED
+
+    tag = spec.pretrained_tag  # timm's pinned <architecture>.<tag> (graft.json)
+    hub_id = timm.models.get_pretrained_cfg(tag).hf_hub_id if spec.pretrained else None
+    if spec.weights_file:  # build_encoder reads it whatever `pretrained` says
+        return {"source": "stored"}, {}
+    if not spec.pretrained:
+        return {"source": "seed", "pretrained_tag": tag, "init_seed": ENCODER_INIT_SEED}, {}
+    if hub_id in inputs:
+        return {"source": "hub", "repo_id": hub_id, "revision": inputs[hub_id]["revision"]}, {hub_id: inputs[hub_id]}
+    return {"source": "stored"}, {}
+
+
+def _frozen_backbone(profile, name: str, variant: str, inputs: dict, base_trained_here: bool):
+    """Where the frozen backbone (and, from the hub, the tokenizer it loads in turn) comes from ->
+    ({"backbone": source[, "tokenizer": source]}, {repo id: lock entry}, tokenizer reference or None).
+    A released checkpoint the lock does not pin is refused."""
+    if base_trained_here or is_local_variant(name, variant):
+        return {"backbone": {"source": "stored"}}, {}, None
+    if Path(variant).is_dir():
+        return {"backbone": {"source": "folder", "path": str(variant)}}, {}, None
+    if variant not in inputs:
+        raise ConfigError(
+            profile.path,
+            f"backbones.{name}.variant",
+            f"{variant}: a released checkpoint the profile's lock does not pin cannot be referenced by an exported cell",
+            f"lock it (`graftbench lock --profile {profile.name}`), run, then export",
+        )
+    frozen = {"backbone": {"source": "hub", "repo_id": variant, "revision": inputs[variant]["revision"]}}
+    # the checkpoint and what it loads in turn (lock.loaded_in_turn): SmolVLA's VLM repository,
+    # pi0.5's tokenizer; that second one is also where the processor's tokenizer comes from
+    role = f"backbones.{name}"
+    mine = {r: e for r, e in inputs.items() if e.get("role") == role or str(e.get("role")).startswith(role + " (")}
+    turn = sorted(r for r in mine if r != variant)
+    tokenizer = None
+    if len(turn) == 1:
+        tokenizer = {"repo_id": turn[0], **mine[turn[0]]}
+        frozen["tokenizer"] = {"source": "hub", "repo_id": turn[0], "revision": mine[turn[0]]["revision"]}
+    return frozen, mine, tokenizer
+
+
+def _policy_features(profile, chunk: int):
+    """lerobot's (input features, output features) of the profile's cameras, state and action."""
+    from .backbones.features import Features
+
+    feats = profile.get("data.features")
+    features = Features(
+        tuple(feats["cameras"]), feats["state_dim"], feats["action_dim"], chunk, profile.get("frames.size")
+    )
+    return features.policy_features()

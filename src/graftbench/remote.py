@@ -14,7 +14,7 @@ check and a free-disk check, or refused in one line when the hub cannot be reach
 the lock does not name, or a tag or branch where a commit belongs, is refused in one line naming
 the lock file and the fix. Outside `pinned` (profiles without remote inputs, tests) nothing changes.
 
-The loaders that consult it: `backbones.base.released_checkpoint` (the checkpoint), SmolVLA's
+The loaders that consult it: `backbones.loading.released_checkpoint` (the checkpoint), SmolVLA's
 `vlm_model_name` and pi0.5's tokenizer (what the checkpoints load in turn), `graft.encoders.
 build_encoder` (timm weights) and the fetch stage (datasets). Digests are memoised in-process by
 (path, size, mtime, inode), so the cells of one run hash a 7 GB checkpoint once;

@@ -114,7 +114,7 @@ def results_rows(ws, rows: list[dict], datasets: Path, released: Path | None = N
     out = []
     if not calibration:  # a planted order is that profile's expected result, not the paper's table
         values = load_released(released or ws.root / "paper" / "released.yaml")["values"]
-        random = cmp.random_weights(ws.profile.get("encoders"), ws.profile.get("backbones"))
+        random = cmp.random_weights(ws.profile.typed.encoders, ws.profile.typed.backbones)
         caveat = f"profile {ws.profile.name}: random weights / synthetic suites" if random else ""
         out += cmp.compare(rows, values, ws.profile.name, caveat=caveat)
     out += cmp.stamp_rows(rows, ws.freeze_digest, ws.profile.name) + calibration
@@ -124,14 +124,12 @@ def results_rows(ws, rows: list[dict], datasets: Path, released: Path | None = N
 def calibration_rows(ws, rows: list[dict]) -> list[dict]:
     """A profile with a planted encoder order (stats.calibration): one row per backbone and suite,
     failing where the results log does not recover the planted order (graftbench.stats.calibration)."""
-    planted = (ws.profile.get("stats") or {}).get("calibration")
-    if not planted:
+    stats = ws.profile.typed.stats
+    if stats.calibration is None:
         return []
     from .stats import calibration
 
-    return calibration.verify_rows(
-        rows, planted, ws.profile.get("stats.bootstrap"), f"results/{ws.profile.name}/{RESULTS_LOG}"
-    )
+    return calibration.verify_rows(rows, stats.calibration, stats.bootstrap, f"results/{ws.profile.name}/{RESULTS_LOG}")
 
 
 def add_tolerance(rows: list[dict], released: Path) -> None:

@@ -242,14 +242,16 @@ def test_a_checkpoint_missing_a_weight_is_refused(tmp_path):
 
 # ---- which compute dtype ----------------------------------------------------------------------
 def test_compute_dtype_rule():
-    both = {"cuda": "bf16", "cpu": "fp32"}
+    from graftbench.profile_schema import Precision
+
+    both = Precision(cuda="bf16", cpu="fp32")
     assert precision.compute_dtype("bf16", both, "cuda") == "bf16"
     assert precision.compute_dtype("bf16", both, "cpu") == "fp32"  # CPU: what train.precision says
     assert precision.compute_dtype("fp32", both, "cuda") == "fp32"
-    assert precision.compute_dtype("bf16", {"cuda": "bf16", "cpu": "bf16"}, "cpu") == "bf16"
-    assert precision.compute_dtype("fp32", {"cuda": "fp32", "cpu": "fp16"}, "cpu") == "fp32"
+    assert precision.compute_dtype("bf16", Precision(cuda="bf16", cpu="bf16"), "cpu") == "bf16"
+    assert precision.compute_dtype("fp32", Precision(cuda="fp32", cpu="fp16"), "cpu") == "fp32"
     with pytest.raises(ValueError, match="bf16 weights need bf16 autocast on CUDA"):
-        precision.compute_dtype("bf16", {"cuda": "fp32", "cpu": "fp32"}, "cpu")
+        precision.compute_dtype("bf16", Precision(cuda="fp32", cpu="fp32"), "cpu")
     with pytest.raises(ValueError, match="not one of"):
         precision.compute_dtype("fp16", both, "cuda")
 
@@ -257,7 +259,7 @@ def test_compute_dtype_rule():
 @pytest.mark.parametrize("name", ["smolvla", "pi05"])
 def test_settings_a_released_config_sets_are_fixed_and_recorded(tmp_path, name):
     """A released config.json that turns on torch.compile (and, for pi0.5, gradient checkpointing)
-    does not reach the cell: the recipe sets both off (backbones.base.RECIPE_SETTINGS) and the
+    does not reach the cell: the recipe sets both off (backbones.loading.RECIPE_SETTINGS) and the
     built cell records what it ran with (base.json and the results rows carry it)."""
     import json
 

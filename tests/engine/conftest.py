@@ -118,9 +118,20 @@ class ToyRepo:
         (self.root / "pipeline.yaml").write_text(yaml.safe_dump(data))
 
     def ws(self, exploratory: bool = False):
-        from graftbench.engine.runner import Workspace
+        from graftbench.engine.workspace import Workspace
 
         return Workspace(self.root, "toy", self.store, exploratory=exploratory, results_root=self.root / "results")
+
+    def run(self, stages=None, exploratory: bool = False, **kw):
+        """`graftbench run` on this repository (engine.schedule.run); returns its RunReport."""
+        from graftbench.engine import schedule
+
+        return schedule.run(self.ws(exploratory), stages, **kw)
+
+    def plan(self, stages=None):
+        from graftbench.engine.plan import Planner
+
+        return Planner(self.ws()).plan(stages)
 
     def executions(self) -> list[str]:
         log = self.root / "exec.log"
@@ -146,7 +157,9 @@ class ToyRepo:
         return proc
 
     def states(self, ws=None) -> dict[str, tuple[str, str]]:
-        return {r.node.label: (r.state, r.reason) for r in (ws or self.ws()).plan()}
+        from graftbench.engine.plan import Planner
+
+        return {r.node.label: (r.state, r.reason) for r in Planner(ws or self.ws()).plan()}
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ import copy
 import pytest
 import yaml
 
+from graftbench.engine import schedule
 from tests.engine.conftest import PIPELINE
 
 
@@ -123,11 +124,11 @@ def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
     freeze["protocol_constants"] = {"scale": 1}
     freeze["bindings"] = {"scale": "total.scale"}
     (toy.root / "freeze.yaml").write_text(yaml.safe_dump(freeze))
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(toy.root, "toy", toy.store, overrides=[("total.scale", 5)])
     assert ws.deviations[0]["exploratory"] is True and ws.profile.get("total.scale") == 5
-    report = ws.run(["total"])
+    report = schedule.run(ws, ["total"])
     assert not report.failed
     total = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
     gen = ws.store.manifest(ws.store.read_ref("toy", "gen", None)["key"])
@@ -139,7 +140,7 @@ def test_set_of_a_frozen_constant_labels_what_reads_it_exploratory(toy):
 def test_shipped_profiles_load(profile):
     from pathlib import Path
 
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(Path(__file__).resolve().parents[2], profile, store_root=Path("/tmp/unused-store"))
     expected = {

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+from graftbench.engine import schedule
+
 
 def test_local_workers_run_cells_in_other_processes_with_the_same_results(toy):
     toy.write(
@@ -21,15 +23,15 @@ def test_local_workers_run_cells_in_other_processes_with_the_same_results(toy):
         """,
     )
     ws = toy.ws()
-    report = ws.run(["total"], workers=2)
+    report = schedule.run(ws, ["total"], workers=2)
     assert not report.failed and sorted(report.ran) == ["gen", "square[x=1]", "square[x=2]", "square[x=3]", "total"]
     pids = {line.split()[1] for line in (toy.root / "pids.log").read_text().splitlines()}
     assert str(os.getpid()) not in pids and 1 <= len(pids) <= 2  # the cells ran in the workers
     parallel_total = (ws.store.out_dir(ws.store.read_ref("toy", "total", "_")["key"]) / "total.txt").read_text()
 
     sequential = toy.ws()
-    assert sequential.run(["total"], workers=1).reused  # same keys: nothing to redo
-    report = sequential.run(["total"], force=True, workers=1)
+    assert schedule.run(sequential, ["total"], workers=1).reused  # same keys: nothing to redo
+    report = schedule.run(sequential, ["total"], force=True, workers=1)
     assert "square[x=2]" not in report.ran  # --force re-runs the named stage only
     assert (ws.store.out_dir(ws.store.read_ref("toy", "total", "_")["key"]) / "total.txt").read_text() == parallel_total
 
@@ -45,7 +47,7 @@ def test_a_failing_worker_cell_is_reported_by_name_and_the_others_finish(toy):
             (ctx.out / "value.txt").write_text(str(n * ctx.cell["x"]))
         """,
     )
-    report = toy.ws().run(["square"], workers=2)
+    report = toy.run(["square"], workers=2)
     assert list(report.failed) == ["square[x=2]"] and "always fails" in report.failed["square[x=2]"]
     assert sorted(report.ran) == ["gen", "square[x=1]", "square[x=3]"]
 
@@ -77,7 +79,7 @@ def test_ready_nodes_run_across_stages_longest_path_first(toy):
             (ctx.out / "value.txt").write_text(str(v * ctx.cell["x"]))
         """,
     )
-    report = toy.ws().run(["cube", "slow"], workers=1)
+    report = toy.run(["cube", "slow"], workers=1)
     assert not report.failed
     ran = toy.executions()
     assert ran[:3] == ["gen", "square[x=2]", "cube[x=2]"], ran  # before square[x=1] and [x=3]

@@ -44,7 +44,7 @@ def test_peak_gpu_memory_is_reset_per_node_and_recorded(toy, monkeypatch):
             cuda.allocate(sizes[int(node.cell["x"])])
 
     monkeypatch.setattr(execute, "_call_stage", call_stage)
-    report = toy.ws().run(["square"])
+    report = toy.run(["square"])
     assert not report.failed and cuda.resets == cuda.emptied == len(report.ran) == 4  # gen and 3 squares
     peaks = {}
     for manifest_file in (toy.store / "objects").glob("*/manifest.json"):

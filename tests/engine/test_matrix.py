@@ -7,16 +7,17 @@ import json
 import pytest
 import yaml
 
-from graftbench.engine.config import load_freeze
+from graftbench.engine import schedule
 from graftbench.engine.errors import FreezeViolation
+from graftbench.engine.freeze import load_freeze
 from graftbench.engine.matrix import expand, matches, parse_only
 
 
 def test_only_runs_just_the_matching_cells(toy):
-    report = toy.ws().run(["square"], only="x=2")
+    report = toy.run(["square"], only="x=2")
     assert report.ran == ["gen", "square[x=2]"]
     assert toy.executions() == ["gen", "square[x=2]"]
-    report = toy.ws().run(["square"], only="x=1|3")
+    report = toy.run(["square"], only="x=1|3")
     assert sorted(report.ran) == ["square[x=1]", "square[x=3]"]
 
 
@@ -43,7 +44,7 @@ def test_only_with_an_unknown_axis_is_an_error(toy):
 
 
 def test_downstream_of_a_partial_matrix_waits(toy):
-    report = toy.ws().run(["total"], only="x=1")
+    report = toy.run(["total"], only="x=1")
     assert "total" in report.skipped
 
 
@@ -66,7 +67,7 @@ def test_cell_outside_freeze_is_refused(toy):
 def test_exploratory_cells_are_labelled_downstream(toy):
     _study_toy(toy, {"design": "D1", "method": ["e1", "e3"], "trial": [1]})
     ws = toy.ws(exploratory=True)
-    report = ws.run(["total"])
+    report = schedule.run(ws, ["total"])
     assert not report.failed
     flags = {n.cell_id: n.exploratory for n in ws.nodes["square"]}
     assert flags == {
@@ -142,11 +143,11 @@ additions: [{axis: rep, values: [2], where: {model: [e1]}}]
 def test_the_study_matrix_has_the_papers_70_runs():
     from pathlib import Path
 
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     root = Path(__file__).resolve().parents[2]
     for profile in ("smoke", "paper"):
-        cells = [n.cell for n in Workspace(root, profile, store_root=Path("/tmp/unused-store")).nodes["train"]]
+        cells = [n.axes for n in Workspace(root, profile, store_root=Path("/tmp/unused-store")).nodes["train"]]
         by = {}
         for c in cells:
             by[c["protocol"]] = by.get(c["protocol"], 0) + 1
@@ -168,10 +169,10 @@ def test_collected_results_are_not_clobbered_by_a_run_of_other_stages(toy):
     pipe = yaml.safe_load((toy.root / "pipeline.yaml").read_text())
     pipe["stages"]["square"]["collect"] = ["value.txt:values.jsonl"]
     toy.set_pipeline(pipe)
-    toy.ws().run(["square"])
+    toy.run(["square"])
     view = toy.ws().results_dir / "values.jsonl"
     assert sorted(view.read_text().split()) == ["11", "22", "33"]
-    toy.ws().run(["gen"])
+    toy.run(["gen"])
     assert sorted(view.read_text().split()) == ["11", "22", "33"]
-    toy.ws().run(["square"], only="x=2")  # unselected cells are still fresh: still in the view
+    toy.run(["square"], only="x=2")  # unselected cells are still fresh: still in the view
     assert sorted(view.read_text().split()) == ["11", "22", "33"]

@@ -73,7 +73,7 @@ def things(toy):
     set_things(toy, THINGS)
     for name, text in STAGES.items():
         toy.write(f"toystages/{name}", text)
-    report = toy.ws().run(["make", "catalog"])
+    report = toy.run(["make", "catalog"])
     assert not report.failed and len(report.ran) == 3, report
     return toy
 
@@ -111,7 +111,7 @@ def test_a_model_edit_re_keys_that_entrys_cells_only(things):
     states = _states(things)
     assert states["make[thing=a]"] == ("stale", "registry things.a.model.size changed")
     assert states["make[thing=b]"][0] == states["catalog"][0] == "fresh"
-    report = things.ws().run(["make", "catalog"])
+    report = things.run(["make", "catalog"])
     assert report.ran == ["make[thing=a]"]
 
 
@@ -131,7 +131,7 @@ def test_a_stage_cannot_read_an_entry_it_does_not_declare(things):
         "outputs": ["x.txt"],
     }
     things.set_pipeline(pipeline)
-    report = things.ws().run(["nosy"], only="thing=a")
+    report = things.run(["nosy"], only="thing=a")
     assert "stage reads registry 'things.b.model' but does not declare it" in report.failed["nosy[thing=a]"]
     assert "add 'things.b.model'" in report.failed["nosy[thing=a]"]
 
@@ -141,7 +141,7 @@ def test_an_unknown_entry_or_registry_is_one_line(things):
     profile["matrix"]["things"] = [{"thing": ["a", "z"]}]
     things.set_profile(profile)
     with pytest.raises(ConfigError, match="no things entry 'z'"):
-        things.ws().plan(["make"])
+        things.plan(["make"])
     pipeline = yaml.safe_load((things.root / "pipeline.yaml").read_text())
     pipeline["stages"]["catalog"]["uses"] = ["widgets.*"]
     things.set_pipeline(pipeline)

@@ -25,7 +25,7 @@ def test_matrix_cells_run_as_array_jobs_and_a_failing_cell_is_retried_once(toy, 
             (ctx.out / "value.txt").write_text(str(n * ctx.cell["x"]))
         """,
     )
-    report = toy.ws().run(["square"], executor="slurm")
+    report = toy.run(["square"], executor="slurm")
     err = capsys.readouterr().err
     assert sorted(report.ran) == ["gen", "square[x=1]", "square[x=3]"]
     assert list(report.failed) == ["square[x=2]"] and "always fails" in report.failed["square[x=2]"]

@@ -6,7 +6,7 @@ import graftbench.engine.hashing as hashing
 
 
 def _run(toy, *stages):
-    report = toy.ws().run(list(stages) or None)
+    report = toy.run(list(stages) or None)
     assert not report.failed, report.failed
     return report
 
@@ -101,7 +101,7 @@ def test_noop_run_reads_no_file_content(toy, monkeypatch):
 
 def test_force_reruns_only_the_named_stage(toy):
     _run(toy, "total")
-    r = toy.ws().run(["total"], force=True)
+    r = toy.run(["total"], force=True)
     assert r.ran == ["total"]
 
 
@@ -178,7 +178,7 @@ def test_a_rerun_reproduces_the_output_digest_and_leaves_downstream_fresh(toy):
     ws = toy.ws()
     _run(toy, "total")
     before = ws.store.manifest(ws.store.read_ref("toy", "square", "x=1")["key"])
-    r = toy.ws().run(["square"], force=True)
+    r = toy.run(["square"], force=True)
     assert sorted(r.ran) == ["square[x=1]", "square[x=2]", "square[x=3]"]
     after = ws.store.manifest(ws.store.read_ref("toy", "square", "x=1")["key"])
     assert after.outputs == before.outputs and after.execution["notes"] != before.execution["notes"]
@@ -195,7 +195,7 @@ def test_verify_flags_a_results_log_that_mixes_bit_changing_settings(toy):
     prof = toy.profile()
     prof["square"]["threads"] = 2
     toy.set_profile(prof)
-    toy.ws().run(["square"], force=True, only="x=2")
+    toy.run(["square"], force=True, only="x=2")
     rows = {r["id"]: r for r in verify_settings(toy.ws())}
     assert rows["settings:rows.jsonl:square.threads"]["status"] == "fail"
     assert "rows mix square.threads = 1, 2" in rows["settings:rows.jsonl:square.threads"]["detail"]

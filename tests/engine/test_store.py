@@ -12,6 +12,8 @@ import time
 
 import pytest
 
+from graftbench.engine import schedule
+
 
 def _object_dirs(toy):
     return sorted(p.name for p in (toy.store / "objects").iterdir()) if (toy.store / "objects").exists() else []
@@ -19,13 +21,13 @@ def _object_dirs(toy):
 
 def test_edited_artifact_is_reported_and_recomputed(toy):
     ws = toy.ws()
-    ws.run(["gen"])
+    schedule.run(ws, ["gen"])
     key = ws.store.read_ref("toy", "gen", None)["key"]
     out = ws.store.out_dir(key) / "n.txt"
     out.write_text("999")
     states = toy.states()
     assert states["gen"][0] == "corrupt" and "content changed ['n.txt']" in states["gen"][1]
-    report = toy.ws().run(["gen"])
+    report = toy.run(["gen"])
     assert report.corrupt == ["gen"] and report.ran == ["gen"]
     assert out.read_text() == "11"
     assert toy.states()["gen"][0] == "fresh"
@@ -33,11 +35,11 @@ def test_edited_artifact_is_reported_and_recomputed(toy):
 
 def test_truncated_and_extra_files_are_caught(toy):
     ws = toy.ws()
-    ws.run(["gen"])
+    schedule.run(ws, ["gen"])
     key = ws.store.read_ref("toy", "gen", None)["key"]
     (ws.store.out_dir(key) / "n.txt").write_text("")
     assert toy.states()["gen"][0] == "corrupt"
-    toy.ws().run(["gen"])
+    toy.run(["gen"])
     (ws.store.out_dir(key) / "stray.bin").write_bytes(b"x")
     state, reason = toy.states()["gen"]
     assert state == "corrupt" and "unexpected ['stray.bin']" in reason
@@ -46,7 +48,7 @@ def test_truncated_and_extra_files_are_caught(toy):
 def test_deep_verify_catches_an_edit_that_kept_size_and_mtime(toy):
     """The memo trusts (size, mtime, inode); `graftbench verify` re-hashes everything."""
     ws = toy.ws()
-    ws.run(["gen"])
+    schedule.run(ws, ["gen"])
     key = ws.store.read_ref("toy", "gen", None)["key"]
     path = ws.store.out_dir(key) / "n.txt"
     st = path.stat()
@@ -80,7 +82,7 @@ def test_killed_stage_publishes_nothing_and_the_rerun_completes(toy):
     assert toy.states()["slow"][0] == "missing"
     prof["slow"]["seconds"] = 0
     toy.set_profile(prof)
-    report = toy.ws().run(["slow"])
+    report = toy.run(["slow"])
     assert report.ran == ["slow"]
     assert list((toy.store / "tmp").iterdir()) == []  # the dead run's work folder was cleaned up
 
@@ -124,7 +126,7 @@ def test_missing_declared_output_fails_the_stage(toy):
 @pytest.mark.parametrize("what", ["manifest", "stamps"])
 def test_manifest_records_provenance(toy, what):
     ws = toy.ws()
-    ws.run(["total"])
+    schedule.run(ws, ["total"])
     m = ws.store.manifest(ws.store.read_ref("toy", "total", None)["key"])
     if what == "manifest":
         assert m.format == 2
@@ -151,7 +153,7 @@ def test_manifest_records_provenance(toy, what):
 
 def test_a_store_of_another_manifest_format_is_one_clear_error(toy):
     ws = toy.ws()
-    ws.run(["gen"])
+    schedule.run(ws, ["gen"])
     path = ws.store.object_dir(ws.store.read_ref("toy", "gen", None)["key"]) / "manifest.json"
     data = json.loads(path.read_text())
     data["format"] = 1

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import shutil
 
+from graftbench.engine import schedule
+
 
 def test_trace_reports_every_node_of_the_last_run_with_its_cost(toy):
-    toy.ws().run(["total"])
+    toy.run(["total"])
     proc = toy.cli("trace", "--json", check=True)
     result = json.loads(proc.stdout)
     by = {r["node"]: r for r in result["nodes"]}
@@ -15,7 +17,7 @@ def test_trace_reports_every_node_of_the_last_run_with_its_cost(toy):
     assert {r["outcome"] for r in by.values()} == {"computed"}
     assert all(r["wall_s"] is not None and r["peak_rss_mb"] > 0 for r in by.values())
     assert result["stages"]["square"]["nodes"] == 3 and result["total"]["computed"] == 5
-    toy.ws().run(["total"])  # a no-op: the next trace shows every node cached, with its original cost
+    toy.run(["total"])  # a no-op: the next trace shows every node cached, with its original cost
     again = json.loads(toy.cli("trace", "--json", check=True).stdout)
     assert {r["outcome"] for r in again["nodes"]} == {"cached"}
     assert again["total"]["computed_wall_s"] == 0 and again["total"]["wall_s"] == result["total"]["wall_s"]
@@ -26,7 +28,7 @@ def test_trace_reports_every_node_of_the_last_run_with_its_cost(toy):
 
 def test_trace_lists_failed_nodes_apart(toy):
     toy.write("toystages/total.py", "def run(ctx):\n    raise RuntimeError('boom')\n")
-    toy.ws().run(["total"])
+    toy.run(["total"])
     result = json.loads(toy.cli("trace", "--json", check=True).stdout)
     assert [r["node"] for r in result["failed"]] == ["total"] and "boom" in result["failed"][0]["error"]
 
@@ -37,15 +39,15 @@ def test_trace_without_a_run_is_one_line(toy):
 
 
 def test_diff_of_two_stores_names_the_changed_param_and_code(toy):
-    toy.ws().run(["total"])
+    toy.run(["total"])
     other = toy.root / "store-b"
     shutil.copytree(toy.store, other)
     prof = toy.profile()
     prof["total"]["scale"] = 3
     toy.set_profile(prof)
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
-    Workspace(toy.root, "toy", other).run(["total"])
+    schedule.run(Workspace(toy.root, "toy", other), ["total"])
     proc = toy.cli("diff", str(toy.store), str(other), "--json", check=True)
     rows = {r["node"]: r for r in json.loads(proc.stdout)["nodes"]}
     assert rows["gen"]["changes"] == [] and rows["gen"]["same_key"]
@@ -102,7 +104,7 @@ def _released_toy(toy):
 
 def test_export_then_run_with_the_bundle_reproduces_downstream_without_recomputing(toy, tmp_path):
     _released_toy(toy)
-    toy.ws().run(["total"])
+    toy.run(["total"])
     original = (toy.ws().results_dir / "total.txt").read_text()
     bundle = tmp_path / "bundle"
     toy.cli("export", str(bundle), check=True)
@@ -122,7 +124,7 @@ def test_export_then_run_with_the_bundle_reproduces_downstream_without_recomputi
 
 def test_a_bundle_made_differently_or_tampered_with_is_refused(toy, tmp_path):
     _released_toy(toy)
-    toy.ws().run(["total"])
+    toy.run(["total"])
     bundle = tmp_path / "bundle"
     toy.cli("export", str(bundle), check=True)
     prof = toy.profile()

@@ -14,6 +14,8 @@ def test_the_schema_knows_every_protocol():
 
 
 def test_a_protocol_may_have_its_own_step_budget():
-    train = {"steps": 100, "steps_by_protocol": {"P2": 25}}
+    from types import SimpleNamespace
+
+    train = SimpleNamespace(steps=100, steps_by_protocol={"P2": 25})  # the schema's Train, as read
     assert (cell_steps(train, "P2"), cell_steps(train, "P1")) == (25, 100)
-    assert cell_steps({"steps": 100, "steps_by_protocol": {}}, "P2") == 100
+    assert cell_steps(SimpleNamespace(steps=100, steps_by_protocol={}), "P2") == 100

@@ -15,7 +15,9 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 import stages.features as features_stage
+from graftbench.profile_schema import Precision
 from graftbench.recipe import grid_cache
+from graftbench.records import FeaturesCell
 from tests.backbones.test_cuda_layout import _data
 from tests.conftest import pinned_tag
 
@@ -47,7 +49,7 @@ def _ctx(tmp_path, encoder: str):
         features=types.SimpleNamespace(threads=1, batch_size=4),
         encoders={encoder: enc},
         train=types.SimpleNamespace(
-            normalisation="unified", encoder_input=112, precision={"cuda": "bf16", "cpu": "fp32"}
+            normalisation="unified", encoder_input=112, precision=Precision(cuda="bf16", cpu="fp32")
         ),
     )
     out = tmp_path / "out"
@@ -55,7 +57,7 @@ def _ctx(tmp_path, encoder: str):
     notes = {}
     return types.SimpleNamespace(
         cfg=cfg,
-        cell={"encoder": encoder, "suite": "spatial"},
+        cell=FeaturesCell(encoder=encoder, suite="spatial"),
         input=lambda stage: tmp_path,
         root=tmp_path,
         profile="device-test",

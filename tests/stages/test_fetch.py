@@ -9,7 +9,9 @@ import pytest
 import yaml
 
 from graftbench.data import hashes
-from graftbench.engine.runner import Workspace
+from graftbench.engine import schedule
+from graftbench.engine.workspace import Workspace
+from graftbench.profile_schema import Profile
 from tests.conftest import ROOT, copy_study, out_dir
 from tests.fixtures.tiny_dataset import FOLDER as TINY
 
@@ -51,7 +53,7 @@ def _workspace(tmp_path, manifest, **suite_overrides):
 
 
 def _fails(ws, match):
-    report = ws.run(["fetch"])
+    report = schedule.run(ws, ["fetch"])
     assert "fetch" in report.failed, report
     assert match in report.failed["fetch"], report.failed["fetch"]
     assert not list((ws.store.root / "objects").iterdir()), "nothing may be published"
@@ -61,7 +63,7 @@ def _fails(ws, match):
 def test_local_source_copy_is_verified_and_linked(hub_copy, tmp_path):
     src, manifest = hub_copy
     ws = _workspace(tmp_path, manifest)
-    report = ws.run(["fetch"])
+    report = schedule.run(ws, ["fetch"])
     assert report.ran == ["fetch"], report.failed
     folder = out_dir(ws, "fetch")
     info = json.loads((folder / "datasets.json").read_text())["object"]
@@ -126,7 +128,7 @@ def test_changed_generation_params_are_refused(tmp_path):
     prof["data"]["suites"]["spatial"]["episodes"] = 17
     path = tmp_path / "profile.yaml"
     path.write_text(yaml.safe_dump(prof))
-    report = Workspace(ROOT, str(path), store_root=tmp_path / "store").run(["fetch"])
+    report = schedule.run(Workspace(ROOT, str(path), store_root=tmp_path / "store"), ["fetch"])
     assert "generation parameters" in report.failed["fetch"] and "hash-data" in report.failed["fetch"]
 
 
@@ -135,7 +137,7 @@ def test_paper_profile_refuses_unlocked_inputs_before_downloading(tmp_path):
 
     ws = Workspace(ROOT, "paper", store_root=tmp_path / "store")
     with pytest.raises(ConfigError, match="graftbench lock --profile paper"):
-        ws.run(["fetch"])
+        schedule.run(ws, ["fetch"])
     assert not list((tmp_path / "store" / "objects").iterdir())
 
 
@@ -164,11 +166,11 @@ def test_a_locked_hub_dataset_is_fetched_at_its_v3_tag_with_only_its_locked_file
     prof["name"] = "locked"
     prof["data"]["suites"] = {"object": {"kind": "hub", "repo_id": REPO_ID, "revision": None, "manifest": None}}
     (root / "profiles" / "locked.yaml").write_text(yaml.safe_dump(prof))
-    doc = lock.lock(prof, "locked", root, hf_home=home, log=lambda *a: None)
+    doc = lock.lock(Profile.model_validate(prof), "locked", root, hf_home=home, log=lambda *a: None)
     assert doc["inputs"][REPO_ID]["revision"] == tag != main and "README.md" not in doc["inputs"][REPO_ID]["files"]
     monkeypatch.setattr(constants, "HF_HUB_CACHE", str(home / "hub"))
     monkeypatch.setenv("HF_HUB_CACHE", str(home / "hub"))
-    report = Workspace(root, "locked", store_root=tmp_path / "store").run(["fetch"], workers=1)
+    report = schedule.run(Workspace(root, "locked", store_root=tmp_path / "store"), ["fetch"], workers=1)
     assert report.ran == ["fetch"], report.failed
     folder = out_dir(Workspace(root, "locked", store_root=tmp_path / "store"), "fetch")
     info = json.loads((folder / "datasets.json").read_text())["object"]

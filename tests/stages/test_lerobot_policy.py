@@ -16,6 +16,7 @@ import pytest
 import torch
 import yaml
 
+from graftbench.records import Cell
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir, pinned_tag
 from tests.stages.test_release import _ctx
 
@@ -106,7 +107,8 @@ def test_select_action_on_a_raw_frame_is_graftbenchs_evaluation_action(evaluated
 
     cell = SMOKE_CELLS[backbone]
     node = next(n for n in evaluated.nodes["evaluate"] if n.cell_id == cell)
-    data, built, grids, dev, prec, _ = cell_setup(_ctx(evaluated, node))
+    setup = cell_setup(_ctx(evaluated, node))
+    data, built, grids = setup.data, setup.built, setup.grids
     load_trained(built, out_dir(evaluated, "train", cell))
     cfg = evaluated.profile.get("evaluate")
     one = dataclasses.replace(data, val=data.val[:1])
@@ -115,7 +117,7 @@ def test_select_action_on_a_raw_frame_is_graftbenchs_evaluation_action(evaluated
 
     policy, pre, post, _ = _load(exported[backbone], caplog)
     fetch = out_dir(evaluated, "fetch")
-    info = json.loads((fetch / "datasets.json").read_text())[node.cell["suite"]]
+    info = json.loads((fetch / "datasets.json").read_text())[node.cell.suite]
     raw = LeRobotDataset(info["repo_id"], root=fetch / info["folder"])[int(data.val[0])]
     assert raw[CAMERAS[0]].shape == (3, 128, 128)  # the dataset's own size, not the study's 224
     observation = {k: v for k, v in raw.items() if k.startswith("observation.") or k == "task"}
@@ -238,7 +240,7 @@ def test_a_released_backbone_and_timm_weights_are_referenced_at_their_locked_com
     from graftbench.release import policy_config
     from lerobot_policy_graftbench import GraftbenchPolicy, exported_processors
 
-    cell = {"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"}
+    cell = Cell(**{"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"})
     graft = GraftSpec(
         protocol="P1", encoder="repvit_m1", grid=8, pretrained=True, seed=42, input_size=112, pretrained_tag=REPVIT
     )
@@ -306,7 +308,7 @@ def test_what_cannot_be_referenced_exactly_is_stored_or_refused(released):
     from graftbench.engine.errors import ConfigError
     from graftbench.release import policy_config
 
-    cell = {"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"}
+    cell = Cell(**{"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"})
     lock = released["lock"]
     local = GraftSpec(
         protocol="P1", encoder="repvit_m1", pretrained=True, weights_file="w.safetensors", pretrained_tag=REPVIT
@@ -318,7 +320,7 @@ def test_what_cannot_be_referenced_exactly_is_stored_or_refused(released):
     config, _ = policy_config(_profile(pretrained=True), cell, hub.to_dict(), unlocked, False)
     assert config.frozen_weights["encoder"] == {"source": "stored"}  # weights the lock does not pin
     native = GraftSpec(protocol="native")
-    config, _ = policy_config(_profile(), {**cell, "protocol": "native"}, native.to_dict(), lock, False)
+    config, _ = policy_config(_profile(), cell.model_copy(update={"protocol": "native"}), native.to_dict(), lock, False)
     assert "encoder" not in config.frozen_weights and config.frozen_weights["backbone"]["source"] == "hub"
     with pytest.raises(ConfigError, match=r"backbones.smolvla.variant: graftbench-test/smolvla_tiny: a released"):
         policy_config(_profile(), cell, hub.to_dict(), None, False)
@@ -341,7 +343,7 @@ def test_an_encoder_from_a_local_weights_file_travels_in_the_cell(tmp_path, capl
     path = tmp_path / "repvit_m1.pth"
     torch.save(src.state_dict(), path)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    cell = {"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"}
+    cell = Cell(**{"backbone": "smolvla", "suite": "spatial", "encoder": "repvit_m1", "seed": 42, "protocol": "P1"})
     graft = GraftSpec(
         protocol="P1",
         encoder="repvit_m1",
@@ -382,7 +384,7 @@ def test_every_protocol_round_trips_through_lerobots_save_and_load(backbone, pro
     from lerobot_policy_graftbench import GraftbenchPolicy, exported_processors
 
     encoder = "repvit_m1" if get_protocol(protocol).vision == "encoder" else "native"
-    cell = {"backbone": backbone, "suite": "spatial", "encoder": encoder, "seed": 42, "protocol": protocol}
+    cell = Cell(**{"backbone": backbone, "suite": "spatial", "encoder": encoder, "seed": 42, "protocol": protocol})
     graft = GraftSpec(
         protocol=protocol,
         encoder=encoder,

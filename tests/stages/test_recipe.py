@@ -98,13 +98,15 @@ def test_no_checkpoints_without_checkpoint_every(tmp_path):
 
 
 def test_precision_follows_the_setting():
-    setting = {"cuda": "bf16", "cpu": "fp32"}
+    from graftbench.profile_schema import Precision
+
+    setting = Precision(cuda="bf16", cpu="fp32")
     assert precision.resolve(setting, "cuda") == "bf16" and precision.resolve(setting, "cpu") == "fp32"
     assert precision.resolve("fp16", "cpu") == "fp16"
     with pytest.raises(ValueError, match="not one of"):
-        precision.resolve({"cpu": "int8"}, "cpu")
-    with pytest.raises(ValueError, match="no precision for device 'cuda'"):
-        precision.resolve({"cpu": "fp32"}, "cuda")
+        precision.resolve("int8", "cpu")
+    with pytest.raises(ValueError, match="no precision for device 'tpu'"):
+        precision.resolve(setting, "tpu")
     x = torch.ones(2, 2)
     with precision.autocast("cpu", "bf16"):
         assert (x @ x).dtype == torch.bfloat16

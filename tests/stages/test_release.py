@@ -8,6 +8,8 @@ import json
 
 import pytest
 
+from graftbench.engine import schedule
+from graftbench.engine.plan import Planner
 from tests.conftest import ROOT, SMOKE_CELLS, out_dir
 
 # minutes: the re-derivation from an empty store (`make test-slow`, CI runs it)
@@ -29,11 +31,13 @@ def bundles(evaluated, tmp_path_factory):
 @pytest.fixture(scope="module")
 def reviewer(evaluated, bundles, tmp_path_factory):
     """An empty store that re-derives both cells' rows from the bundles (nothing trained)."""
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     root = tmp_path_factory.mktemp("reviewer")
     ws = Workspace(ROOT, "smoke", store_root=root / "store", results_root=root / "results")
-    reports = {name: ws.run(["evaluate"], only=cell, heads=bundles[name][0]) for name, cell in SMOKE_CELLS.items()}
+    reports = {
+        name: schedule.run(ws, ["evaluate"], only=cell, heads=bundles[name][0]) for name, cell in SMOKE_CELLS.items()
+    }
     return ws, reports
 
 
@@ -85,7 +89,7 @@ def _ctx(ws, node):
     """The context the evaluate stage would get for this node (inputs from the session store)."""
     from graftbench.engine.context import StageContext
 
-    done = ws.fresh_upstream(node.stage.name)
+    done = Planner(ws).fresh_upstream(node.stage.name)
     return StageContext(
         stage=node.stage.name,
         cell=node.cell,

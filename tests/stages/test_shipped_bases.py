@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -13,7 +14,9 @@ import pytest
 from graftbench.engine.context import StageContext, Upstream
 from graftbench.engine.errors import ConfigError
 from graftbench.engine.hashing import sha256_file
-from graftbench.engine.runner import Workspace
+from graftbench.engine.workspace import Workspace
+from graftbench.profile_schema import Backbone, DataFeatures
+from graftbench.records import BaseCell
 from stages import backbone
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -26,6 +29,13 @@ BCFG = {
     "pretrain": {"steps": 10, "lr": 1e-3, "batch": 8, "seed": 0, "shipped": "bases/manifest.json"},
 }
 FEATURES = {"cameras": ["cam"], "state_dim": 8, "action_dim": 7, "fps": 10}
+
+
+def _backbone(bcfg: dict) -> Backbone:
+    return Backbone.model_validate(bcfg)
+
+
+SMOLVLA = _backbone(BCFG)
 
 
 def _upstream(tmp_path: Path) -> tuple[Path, Path]:
@@ -53,7 +63,7 @@ def _repo(tmp_path: Path, split: Path, frames: Path, **change) -> tuple[Path, St
         "file": weights.name,
         "size": weights.stat().st_size,
         "sha256": sha256_file(weights),
-        "recipe": backbone.base_recipe(BCFG, FEATURES, 224),
+        "recipe": backbone.base_recipe(SMOLVLA, DataFeatures(**FEATURES), 224),
         "training_data": backbone.training_data_digest(split, frames, "spatial"),
         "loss": {"first": 1.0, "last_20_mean": 0.5},
     }
@@ -64,7 +74,7 @@ def _repo(tmp_path: Path, split: Path, frames: Path, **change) -> tuple[Path, St
     out.mkdir()
     ctx = StageContext(
         stage="backbone",
-        cell={"backbone": "smolvla", "suite": "spatial"},
+        cell=BaseCell(backbone="smolvla", suite="spatial"),
         cell_id="backbone=smolvla,suite=spatial",
         params={"backbones.smolvla": BCFG, "data.features": FEATURES, "frames.size": 224, "train.threads": 1},
         upstream={"split": [Upstream(None, None, split)], "frames": [Upstream(None, None, frames)]},
@@ -76,6 +86,12 @@ def _repo(tmp_path: Path, split: Path, frames: Path, **change) -> tuple[Path, St
         freeze={},
         key="",
         store_root=tmp_path,
+        typed=SimpleNamespace(
+            backbones={"smolvla": SMOLVLA},
+            data=SimpleNamespace(features=DataFeatures(**FEATURES)),
+            frames=SimpleNamespace(size=224),
+            train=SimpleNamespace(threads=1),
+        ),
     )
     return root, ctx
 
@@ -83,7 +99,7 @@ def _repo(tmp_path: Path, split: Path, frames: Path, **change) -> tuple[Path, St
 def test_a_shipped_base_is_checked_then_copied(tmp_path):
     split, frames = _upstream(tmp_path)
     root, ctx = _repo(tmp_path, split, frames)
-    backbone.take_shipped(ctx, "smolvla", "spatial", BCFG)
+    backbone.take_shipped(ctx, "smolvla", "spatial", SMOLVLA)
     assert (ctx.out / "base.safetensors").read_bytes() == (root / "bases" / "smolvla-spatial.safetensors").read_bytes()
     doc = json.loads((ctx.out / "base.json").read_text())
     assert (
@@ -97,10 +113,12 @@ def test_a_shipped_base_is_checked_then_copied(tmp_path):
 
 def test_a_base_made_by_another_recipe_is_refused_naming_the_value(tmp_path):
     split, frames = _upstream(tmp_path)
-    other = backbone.base_recipe({**BCFG, "pretrain": {**BCFG["pretrain"], "steps": 20}}, FEATURES, 224)
+    other = backbone.base_recipe(
+        _backbone({**BCFG, "pretrain": {**BCFG["pretrain"], "steps": 20}}), DataFeatures(**FEATURES), 224
+    )
     _, ctx = _repo(tmp_path, split, frames, recipe=other)
     with pytest.raises(ConfigError, match=r"recipe\.pretrain\.steps: the shipped base was made with 20") as exc:
-        backbone.take_shipped(ctx, "smolvla", "spatial", BCFG)
+        backbone.take_shipped(ctx, "smolvla", "spatial", SMOLVLA)
     assert "backbones.smolvla.pretrain.shipped: null" in str(exc.value) and "make bases" in str(exc.value)
 
 
@@ -109,7 +127,7 @@ def test_a_base_trained_on_other_data_is_refused(tmp_path):
     _, ctx = _repo(tmp_path, split, frames)
     np.save(frames / "spatial" / "cam.npy", np.ones((2, 4, 4, 3), np.uint8))  # one frame cache changed
     with pytest.raises(ConfigError, match="trained on other data"):
-        backbone.take_shipped(ctx, "smolvla", "spatial", BCFG)
+        backbone.take_shipped(ctx, "smolvla", "spatial", SMOLVLA)
 
 
 def test_a_tampered_file_is_refused_with_both_digests(tmp_path):
@@ -117,7 +135,7 @@ def test_a_tampered_file_is_refused_with_both_digests(tmp_path):
     root, ctx = _repo(tmp_path, split, frames)
     (root / "bases" / "smolvla-spatial.safetensors").write_bytes(b"tampered")
     with pytest.raises(ConfigError, match="is not the manifest's") as exc:
-        backbone.take_shipped(ctx, "smolvla", "spatial", BCFG)
+        backbone.take_shipped(ctx, "smolvla", "spatial", SMOLVLA)
     assert "git checkout bases" in str(exc.value)
     assert not (ctx.out / "base.safetensors").exists()
 
@@ -126,7 +144,7 @@ def test_a_base_missing_from_the_manifest_is_one_line(tmp_path):
     split, frames = _upstream(tmp_path)
     _, ctx = _repo(tmp_path, split, frames)
     with pytest.raises(ConfigError, match=r"bases\.pi05/spatial: no such base"):
-        backbone.take_shipped(ctx, "pi05", "spatial", {**BCFG})
+        backbone.take_shipped(ctx, "pi05", "spatial", SMOLVLA)
 
 
 def test_the_committed_files_are_what_the_manifest_says():
@@ -145,8 +163,8 @@ def test_the_profiles_ask_for_the_recipe_the_bases_were_made_with(tmp_path, prof
     ws = Workspace(ROOT, profile, store_root=tmp_path / "store")
     manifest = json.loads(MANIFEST.read_text())
     for node in ws.nodes["backbone"]:
-        name, suite = node.cell["backbone"], node.cell["suite"]
-        bcfg = ws.profile.get(f"backbones.{name}")
-        assert bcfg["pretrain"]["shipped"] == "bases/manifest.json"
-        asked = backbone.base_recipe(bcfg, ws.profile.get("data.features"), ws.profile.get("frames.size"))
+        name, suite = node.cell.backbone, node.cell.suite
+        typed = ws.profile.typed
+        assert typed.backbones[name].pretrain.shipped == "bases/manifest.json"
+        asked = backbone.base_recipe(typed.backbones[name], typed.data.features, typed.frames.size)
         assert manifest["bases"][f"{name}/{suite}"]["recipe"] == asked

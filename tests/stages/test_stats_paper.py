@@ -16,6 +16,8 @@ import subprocess
 
 import pytest
 
+from graftbench.engine import schedule
+
 from ..conftest import assert_stats_follow_rows, reduced_run
 from ..fixtures.mini_fixture import MINI_MATRIX
 from .test_train_evaluate import RUN_KEYS
@@ -48,11 +50,11 @@ def test_stats_outputs_are_reproducible(reported):
 
     out = _out(reported, "stats")
     before = tree_digests(out)
-    report = reported.run(["stats"], force=True)
+    report = schedule.run(reported, ["stats"], force=True)
     assert not report.failed, report.failed
     assert tree_digests(_out(reported, "stats")) == before
     pdf = (_out(reported, "paper") / "report.pdf").read_bytes()
-    report = reported.run(["paper"], force=True)
+    report = schedule.run(reported, ["paper"], force=True)
     assert not report.failed, report.failed
     assert (_out(reported, "paper") / "report.pdf").read_bytes() == pdf
 
@@ -90,3 +92,21 @@ def test_verify_profile_compares_with_the_released_numbers(reported):
     assert rows["top1:smolvla.spatial"]["recomputed"] == "repvit_m1"  # the only encoder run
     assert rows["top1:smolvla.spatial"]["status"] == "fail"
     assert rows["data:spatial"]["status"] == "pass" and rows["stamps:freeze_digest"]["status"] == "pass"
+
+
+def test_report_html_is_published_beside_the_last_run(reported):
+    """The browse stage through the engine: results/<profile>/report.html, one section per row of the
+    results log, and last_run.js beside it naming the same evaluate artifacts (tests/stages/test_browse.py
+    opens the page in a browser)."""
+    from graftbench.engine import lastrun
+
+    report = schedule.run(reported, ["browse"])
+    assert not report.failed, report.failed
+    rows = [json.loads(line) for line in (reported.results_dir / "runs.jsonl").read_text().splitlines()]
+    page = reported.results_dir / "report.html"
+    assert page.read_text().count('<section class="cell"') == len(rows)
+    run = lastrun.read(reported.results_dir / lastrun.NAME)
+    browse = next(n for n in run["nodes"] if n["stage"] == "browse")
+    assert browse["outputs"]["report.html"] == hashlib.sha256(page.read_bytes()).hexdigest()
+    assert {n["key"] for n in run["nodes"] if n["stage"] == "evaluate"} == {r["cache_key"] for r in rows}
+    assert browse["critical"] and run["timeline"]["critical_path"][-1] == "browse"

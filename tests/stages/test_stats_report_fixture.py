@@ -38,6 +38,18 @@ def _cell(cell_id: str) -> dict:
     return {**cell, "seed": int(cell["seed"])}
 
 
+def _smoke_profile():
+    """The smoke profile's typed model, as the engine gives it to a stage (`ctx.cfg`); the fixture's
+    recorded params must still be its values, else the fixture is stale (re-derive it)."""
+    from graftbench.engine.config import get_path, load_pipeline, load_profile
+
+    profile = load_profile(ROOT / "profiles" / "smoke.yaml", load_pipeline(ROOT / "pipeline.yaml"), roots=[ROOT])
+    for stage in ("stats", "resources", "paper"):
+        for key, value in NODES[stage]["params"].items():
+            assert get_path(profile.data, key) == value, f"{stage} reads {key}: the fixture is stale"
+    return profile.typed
+
+
 def _ctx(stage: str, upstream: dict, out: Path, scratch: Path | None = None, history=()) -> StageContext:
     node = NODES[stage]
     out.mkdir(parents=True)
@@ -57,6 +69,7 @@ def _ctx(stage: str, upstream: dict, out: Path, scratch: Path | None = None, his
         store_root=out.parent,
         scratch=scratch,
         history=list(history),
+        typed=_smoke_profile(),
     )
 
 

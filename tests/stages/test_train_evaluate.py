@@ -90,22 +90,23 @@ def test_cached_tokens_give_the_same_loss_as_the_encoder(evaluated, backbone, pr
     """The grid cache is an optimisation, not a different model: same batch, same noise, any head."""
     from graftbench.recipe import grid_cache
     from graftbench.recipe.cell import build_cell, collate, features_of, graft_spec, load_data
+    from graftbench.records import Cell
 
-    cell = dict(kv.split("=") for kv in SMOKE_CELLS[backbone].split(","))
-    cell.update(seed=int(cell["seed"]), protocol=protocol)
-    prof = evaluated.profile
-    data = load_data(out_dir(evaluated, "split"), out_dir(evaluated, "frames"), cell["suite"])
-    feats = features_of(prof.get("data.features"), data.chunk, prof.get("frames.size"))
-    bcfg = prof.get(f"backbones.{backbone}")
+    axes = dict(kv.split("=") for kv in SMOKE_CELLS[backbone].split(","))
+    cell = Cell(**{**axes, "seed": int(axes["seed"]), "protocol": protocol})
+    prof = evaluated.profile.typed
+    data = load_data(out_dir(evaluated, "split"), out_dir(evaluated, "frames"), cell.suite)
+    feats = features_of(prof.data.features, data.chunk, prof.frames.size)
+    bcfg = prof.backbones[backbone]
     built = build_cell(
-        cell,
-        graft_spec(cell, bcfg, prof.get(f"encoders.{cell['encoder']}"), prof.get("train")),
+        backbone,
+        graft_spec(cell, bcfg, prof.encoders[cell.encoder], prof.train),
         bcfg,
         feats,
         data.norm_stats,
         "cpu",
     )
-    features_dir = out_dir(evaluated, "features", f"suite={cell['suite']},encoder={cell['encoder']}")
+    features_dir = out_dir(evaluated, "features", f"suite={cell.suite},encoder={cell.encoder}")
     grids = grid_cache.GridCache(features_dir)
     windows = data.windows("train")
     batch = built.preprocessor(collate([windows[i] for i in range(4)]))
@@ -155,7 +156,7 @@ def test_killed_training_resumes_bitwise(evaluated, tmp_path):
     ]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     subprocess.run(cmd, check=True, capture_output=True, env=env, cwd=ROOT)
-    from graftbench.engine.runner import Workspace
+    from graftbench.engine.workspace import Workspace
 
     ws = Workspace(ROOT, str(path), store_root=store)
     key = ws.store.read_ref(ws.profile.name, "train", cell)["key"]

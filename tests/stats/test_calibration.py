@@ -5,14 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from graftbench.profile_schema import Bootstrap, Calibration
 from graftbench.stats import calibration, latex
 
 PLANTED = {
     "spatial": [["calib_full"], ["calib_lowpass"], ["calib_colour", "calib_blind"]],
     "object": [["calib_full", "calib_lowpass", "calib_colour"], ["calib_blind"]],
 }
-CONFIG = {"planted": PLANTED, "close_fraction": 0.25}
-BOOT = {"resamples": 400, "seed": 0}
+CONFIG = Calibration(planted=PLANTED, close_fraction=0.25)
+BOOT = Bootstrap(resamples=400, seed=0)
 
 
 def _rows(levels: dict, seeds=(42, 43), noise=0.002, episodes=12, jitter=None) -> list[dict]:
@@ -133,7 +134,7 @@ LADDER_LEVELS = {
 
 
 def test_a_strict_ladder_is_recovered_at_every_seed_and_verify_says_so_in_numbers():
-    config = {"planted": LADDER, "close_fraction": 0.25}
+    config = Calibration(planted=LADDER, close_fraction=0.25)
     rows = _rows(LADDER_LEVELS, seeds=(42, 43, 44))
     cal = calibration.check(rows, config, BOOT)
     assert (cal["checked"], cal["recovered"]) == (4, 4)
@@ -165,7 +166,7 @@ def test_a_rung_pair_lost_in_seed_noise_names_its_power():
         for e, sign in (("calib_pos0", 1), ("calib_pos1", -1))
         for s, k in zip(seeds, (sign, -sign, 0), strict=True)
     }
-    cal = calibration.check(_rows(levels, seeds=seeds, jitter=jitter), {"planted": LADDER}, BOOT)
+    cal = calibration.check(_rows(levels, seeds=seeds, jitter=jitter), Calibration(planted=LADDER), BOOT)
     cell = cal["cells"]["smolvla/spatial"]
     pair = next(p for p in cell["pairs"] if (p["a"], p["b"]) == ("calib_pos0", "calib_pos1"))
     assert not pair["holds"] and 0 < pair["power"] < 0.8 and pair["seeds_for_80"] > 3
@@ -173,7 +174,9 @@ def test_a_rung_pair_lost_in_seed_noise_names_its_power():
     assert f"power {pair['power']:.2f} with 3 seeds" in why and f"{pair['seeds_for_80']} would give 0.8" in why
     rows = {
         r["id"]: r
-        for r in calibration.verify_rows(_rows(levels, seeds=seeds, jitter=jitter), {"planted": LADDER}, BOOT, "x")
+        for r in calibration.verify_rows(
+            _rows(levels, seeds=seeds, jitter=jitter), Calibration(planted=LADDER), BOOT, "x"
+        )
     }
     assert (
         rows["calibration:smolvla/spatial"]["status"] == "fail" and why in rows["calibration:smolvla/spatial"]["note"]
@@ -193,7 +196,7 @@ def test_a_pair_whose_seeds_agree_but_whose_episodes_do_not_names_the_episodes()
             for e, entry in r["per_episode"].items():  # 0.004 worse, then +-0.05 by episode
                 entry["sse"] = a[e]["sse"] + 100 * (0.004 + (0.05 if int(e) < 7 else -0.05))
             r["val_mse"] = sum(x["sse"] for x in r["per_episode"].values()) / (100 * len(r["per_episode"]))
-    cell = calibration.check(rows, {"planted": LADDER}, BOOT)["cells"]["smolvla/spatial"]
+    cell = calibration.check(rows, Calibration(planted=LADDER), BOOT)["cells"]["smolvla/spatial"]
     pair = next(p for p in cell["pairs"] if (p["a"], p["b"]) == ("calib_pos0", "calib_pos1"))
     assert not pair["holds"] and pair["a_lower_seeds"] == 3 and pair["interval"][1] > 0
     why = next(w for w in cell["why"] if w.startswith("calib_pos0 < calib_pos1"))

@@ -71,8 +71,10 @@ def test_the_caller_says_where_the_rows_are_and_why_they_may_not_match():
 
 
 def test_random_weights_from_the_profile_values():
-    pretrained = {"native": {"pretrained": True}, "siglip_base": {"pretrained": True}}
-    released = {"smolvla": {"variant": "lerobot/smolvla_base"}, "pi05": {"variant": "lerobot/pi05_base"}}
+    from types import SimpleNamespace as values  # what random_weights reads of the schema's models
+
+    pretrained = {"native": values(pretrained=True), "siglip_base": values(pretrained=True)}
+    released = {"smolvla": values(variant="lerobot/smolvla_base"), "pi05": values(variant="lerobot/pi05_base")}
     assert not compare.random_weights(pretrained, released)
-    assert compare.random_weights({**pretrained, "repvit_m1": {"pretrained": False}}, released)
-    assert compare.random_weights(pretrained, {**released, "pi05": {"variant": "tiny"}})
+    assert compare.random_weights({**pretrained, "repvit_m1": values(pretrained=False)}, released)
+    assert compare.random_weights(pretrained, {**released, "pi05": values(variant="tiny")})

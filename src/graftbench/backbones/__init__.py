@@ -55,13 +55,13 @@ def build(
     """The policy with its graft. Random-weight variants are drawn from a fixed seed, so every
     cell of the study grafts onto the same frozen backbone (as with a released checkpoint).
     `layers` (`backbones.<name>.layers`, a declared deviation) is passed only when set.
-    `compute_dtype` ("fp32" / "bf16", base.COMPUTE_DTYPES): the layout the frozen weights are held
+    `compute_dtype` ("fp32" / "bf16", loading.COMPUTE_DTYPES): the layout the frozen weights are held
     in (recipe.precision.compute_dtype resolves it for the device); what the protocol trains stays fp32.
     `precision`: the autocast every forward of it runs under (None: bf16 for a bf16 layout, which
     needs it, else fp32); see base.Built for the rule."""
     import torch
 
-    from .base import recipe_settings
+    from .loading import recipe_settings
 
     torch.manual_seed(BACKBONE_INIT_SEED)
     extra = {} if layers is None else {"layers": layers}

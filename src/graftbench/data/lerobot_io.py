@@ -12,11 +12,15 @@ import io
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..engine.errors import ConfigError, GraftbenchError
 from . import keys
+
+if TYPE_CHECKING:
+    from ..profile_schema import DataFeatures
 
 LOW_DIM = (
     keys.OBS_STATE,
@@ -78,18 +82,18 @@ def info(root: Path, repo: str = "<repo>") -> dict:
     return doc
 
 
-def check_features(root: Path, expected: dict, profile_path, field: str, repo: str = "<repo>") -> dict:
+def check_features(root: Path, expected: DataFeatures, profile_path, field: str, repo: str = "<repo>") -> dict:
     """The dataset must have the profile's cameras, state/action dims and fps; name what differs."""
     doc = info(root, repo)
     check_info_features(doc, str(root), expected, profile_path, field)
     return doc
 
 
-def check_info_features(doc: dict, where: str, expected: dict, profile_path, field: str) -> None:
+def check_info_features(doc: dict, where: str, expected: DataFeatures, profile_path, field: str) -> None:
     """`check_features` on a meta/info.json document (the lock checks it before any data file is
     downloaded; `where` names the dataset in the message)."""
     feats = doc.get("features") or {}
-    for cam in expected["cameras"]:
+    for cam in expected.cameras:
         if cam not in feats:
             raise ConfigError(
                 profile_path,
@@ -105,16 +109,16 @@ def check_info_features(doc: dict, where: str, expected: dict, profile_path, fie
         if key not in feats:
             raise ConfigError(profile_path, field, f"dataset {where} has no feature '{key}'")
         dim = int(np.prod(feats[key]["shape"]))
-        if dim != expected[dim_field]:
+        if dim != getattr(expected, dim_field):
             raise ConfigError(
                 profile_path,
                 f"{field}.{dim_field}",
-                f"profile says {expected[dim_field]} but {where} has {key} of dimension {dim}",
+                f"profile says {getattr(expected, dim_field)} but {where} has {key} of dimension {dim}",
                 "fix the profile or fetch the dataset it describes",
             )
-    if doc.get("fps") is None or int(doc["fps"]) != int(expected["fps"]):
+    if doc.get("fps") is None or int(doc["fps"]) != expected.fps:
         raise ConfigError(
-            profile_path, f"{field}.fps", f"profile says {expected['fps']} but {where} records at {doc['fps']}"
+            profile_path, f"{field}.fps", f"profile says {expected.fps} but {where} records at {doc['fps']}"
         )
 
 

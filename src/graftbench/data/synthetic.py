@@ -27,6 +27,7 @@ relative root, so the bytes are reproducible and can be checked against data_has
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import subprocess
@@ -204,10 +205,45 @@ def generate(
     return truths
 
 
+NO_SPACE_EXIT = 28  # the child's exit status when the disk fills (errno ENOSPC's number)
+
+
+class GenerationFailed(RuntimeError):
+    """The generator child failed; its whole output is kept in `log` (None: it could not be written)."""
+
+    def __init__(self, name: str, returncode: int, last_line: str, log: Path | None):
+        self.name, self.returncode, self.last_line, self.log = name, returncode, last_line, log
+        self.no_space = returncode == NO_SPACE_EXIT
+        where = f"; its log: {log}" if log else ""
+        super().__init__(f"generating {name} failed (exit {returncode}): {last_line}{where}")
+
+
+def _keep_log(name: str, text: str, log_dir: Path | None) -> Path | None:
+    """The child's output in a file: under `log_dir`, else (a full disk) the system's temp folder."""
+    import tempfile
+
+    for folder in [d for d in (log_dir, Path(tempfile.gettempdir()) / "graftbench-logs") if d is not None]:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"generate-{name}-{os.getpid()}.log"
+            path.write_text(text)
+            return path
+        except OSError:
+            continue
+    return None
+
+
 def generate_in_subprocess(
-    name: str, parent: Path, episodes: int, length_range: tuple[int, int], image_size: int, seed: int
+    name: str,
+    parent: Path,
+    episodes: int,
+    length_range: tuple[int, int],
+    image_size: int,
+    seed: int,
+    log_dir: Path | None = None,
 ) -> list[dict]:
-    """Generate `parent/name` in a child with a pinned hash seed; returns the per-episode truth."""
+    """Generate `parent/name` in a child with a pinned hash seed; returns the per-episode truth.
+    A failure is one GenerationFailed, the child's output kept in a file under `log_dir`."""
     parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONHASHSEED="0", HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1")
     cmd = [
@@ -228,7 +264,9 @@ def generate_in_subprocess(
     ]
     proc = subprocess.run(cmd, cwd=parent, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"generating {name} failed:\n{proc.stderr[-3000:]}")
+        lines = [line.strip() for line in proc.stderr.splitlines() if line.strip()]
+        log = _keep_log(name, proc.stdout + proc.stderr, log_dir)
+        raise GenerationFailed(name, proc.returncode, lines[-1] if lines else "no output", log)
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
@@ -244,7 +282,13 @@ def main() -> None:
     import logging
 
     logging.disable(logging.WARNING)
-    truths = generate(a.name, a.root, a.episodes, tuple(a.length), a.image_size, a.seed)
+    try:
+        truths = generate(a.name, a.root, a.episodes, tuple(a.length), a.image_size, a.seed)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        print(f"OSError: {exc.strerror} writing {exc.filename or a.root}", file=sys.stderr)
+        sys.exit(NO_SPACE_EXIT)
     print(json.dumps(truths))
 
 

@@ -30,6 +30,7 @@ from . import results_log
 from .diff import diff_components
 from .errors import ConfigError
 from .hashing import sha256_file, tree_digests
+from .plan import Planner
 from .store import Manifest
 
 INDEX = "graftbench-bundle.json"
@@ -92,9 +93,9 @@ def _fresh_release_nodes(ws, out: Path, stages: list[str], only: str | None) -> 
     from . import matrix as mx
 
     only_sel = mx.parse_only(only)
-    mx.check_only(only_sel, [n.cell for ns in ws.nodes.values() for n in ns if n.cell])
-    entries = ws.plan(stages)
-    entries = [e for e in entries if e.node.stage.name not in stages or mx.matches(e.node.cell, only_sel)]
+    mx.check_only(only_sel, [n.axes for ns in ws.nodes.values() for n in ns if n.axes])
+    entries = Planner(ws).plan(stages)
+    entries = [e for e in entries if e.node.stage.name not in stages or mx.matches(e.node.axes, only_sel)]
     stale = [e.node.label for e in entries if e.node.stage.name in stages and e.state != "fresh"]
     if stale:
         raise ConfigError(
@@ -125,7 +126,7 @@ def _study_files(ws, out: Path, rows: list[dict], index: dict) -> None:
     release, roots = ws.pipeline.release, [ws.root / "src", ws.root]
     if release.get("card"):
         card = _import_object(release["card"], roots, ws.pipeline.path, "release.card")
-        text = card(rows=rows, profile=ws.profile.data, freeze=ws.freeze.data, index=index)
+        text = card(rows=rows, profile=ws.profile.typed or ws.profile.data, freeze=ws.freeze.data, index=index)
         write_text_atomic(out / "README.md", text)
     if release.get("extra"):  # the study's own additions (e.g. each cell in another library's format)
         _import_object(release["extra"], roots, ws.pipeline.path, "release.extra")(ws=ws, out=out, index=index)

@@ -5,7 +5,6 @@ Every problem is a ConfigError naming the file and the field, raised before anyt
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import importlib
 import re
@@ -18,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from . import schema
 from .errors import ConfigError
+from .overrides import apply_overrides
 
 _ENTRY = r"^[\w.]+:\w+$"  # "package.module:name"
 schema.PATTERN_FORMS[_ENTRY] = "'package.module:name'"
@@ -61,20 +61,13 @@ class PipelineModel(_File):
     settings: dict[str, SettingModel] = {}  # dotted profile key -> {may_change_bits, why}: recorded, never keyed
     stamp_libraries: list[str] = []  # distributions whose versions every manifest records
     profile_schema: Annotated[str, Field(pattern=_ENTRY)] | None = None  # the profile's pydantic model
+    # matrix name -> the pydantic model of its cells (`ctx.cell.encoder`); a matrix not named: mappings
+    cells: dict[str, Annotated[str, Field(pattern=_ENTRY)]] = {}
+    # module (or package) -> why no stage's cache key holds its code, as none holds the engine's
+    outside_keys: dict[str, str] = {}
     preflight: list[Annotated[str, Field(pattern=_ENTRY)]] = []  # called with the workspace before a run
     release: dict[str, Any] = {}  # stages: what `export` bundles and `run --heads` takes; card: module:function
     registries: dict[str, RegistryModel] = {}  # registry name -> {file, schema}
-
-
-class FreezeModel(_File):
-    study: dict[str, Any] = {}  # the study's own vocabulary: passed to the stages, not read by the engine
-    axes: dict[str, list]  # axis -> pre-registered values, in cell-id order
-    registered_by: str  # the axis whose value (a key of `protocols`) restricts the others
-    default: dict[str, Any]  # the registering axis' value of a cell that names none
-    protocols: dict[str, dict[str, list] | None]  # value of the registering axis -> {axis: allowed values}
-    additions: list[dict[str, Any]] = []  # values registered after the freeze, for the cells matching `where`
-    protocol_constants: dict[str, Any] = {}
-    bindings: dict[str, str] = {}  # constant -> the profile key it fixes
 
 
 PROFILE_ENGINE_KEYS = {
@@ -169,6 +162,8 @@ class Pipeline:
     settings: dict[str, dict] = dataclasses.field(default_factory=dict)
     stamp_libraries: tuple[str, ...] = ()
     profile_schema: str | None = None
+    cells: dict[str, str] = dataclasses.field(default_factory=dict)
+    outside_keys: dict[str, str] = dataclasses.field(default_factory=dict)
     release: dict = dataclasses.field(default_factory=dict)
     preflight: tuple[str, ...] = ()
     registries: dict[str, dict] = dataclasses.field(default_factory=dict)
@@ -236,6 +231,8 @@ def load_pipeline(path: Path) -> Pipeline:
         settings={k: v.model_dump() for k, v in data.settings.items()},
         stamp_libraries=tuple(data.stamp_libraries),
         profile_schema=data.profile_schema,
+        cells=dict(data.cells),
+        outside_keys=dict(data.outside_keys),
         release=data.release,
         preflight=tuple(data.preflight),
         registries={k: {"file": v.file, "schema": v.schema_} for k, v in data.registries.items()},
@@ -275,25 +272,6 @@ class Profile:
 
     def get(self, dotted: str, field: str = "") -> Any:
         return get_path(self.data, dotted, self.path, field)
-
-
-def apply_overrides(data: dict, overrides: list[tuple[str, Any]] | None) -> dict:
-    """A copy of a profile with `--set key=value` applied (the schema checks the result)."""
-    data = copy.deepcopy(data)
-    for dotted, value in overrides or ():
-        node = data
-        parts = dotted.split(".")
-        for i, part in enumerate(parts[:-1]):
-            if not isinstance(node.get(part), dict):
-                raise ConfigError(
-                    "--set",
-                    dotted,
-                    f"'{'.'.join(parts[:i + 1])}' is not a mapping of the profile",
-                    "give the dotted key of a profile value, e.g. --set train.steps=500",
-                )
-            node = node[part]
-        node[parts[-1]] = value
-    return data
 
 
 def load_profile(
@@ -349,141 +327,6 @@ def _import_object(entry: str, roots: list[Path], file: Path, field: str):
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(file, field, f"cannot load '{entry}': {exc}", "give 'package.module:name'") from None
-
-
-@dataclasses.dataclass
-class Freeze:
-    """The pre-registration, read generically: axes and their values, the registering axis (whose
-    value restricts the others), its default, and values added after the freeze for some cells."""
-
-    path: Path
-    data: dict
-
-    @property
-    def registered_by(self) -> str:
-        return self.data["registered_by"]
-
-    @property
-    def axes(self) -> list[str]:
-        """Every study axis, in cell-id order: the declared axes, then the registering axis."""
-        return [*self.data["axes"], self.registered_by]
-
-    def registered_values(self) -> list:
-        return list(self.data["protocols"])
-
-    def allowed(self, cell: dict, axis: str) -> list:
-        """Pre-registered values of `axis` for a cell whose earlier axes are set (additions may
-        depend on them: the robustness seed only for the encoders it was added for)."""
-        if axis == self.registered_by:
-            return self.registered_values()
-        value = cell.get(self.registered_by, self.data["default"][self.registered_by])
-        restriction = (self.data["protocols"].get(value) or {}).get(axis)
-        allowed = list(self.data["axes"][axis] if restriction is None else restriction)
-        for add in self.data.get("additions") or []:
-            if add["axis"] == axis and all(
-                cell.get(a, self.data["default"].get(a)) in vals for a, vals in add.get("where", {}).items()
-            ):
-                allowed += [v for v in add["values"] if v not in allowed]
-        return allowed
-
-    def violation(self, cell: dict) -> str | None:
-        """Why a cell is outside the freeze list, or None if it is pre-registered."""
-        if not any(a in cell for a in self.axes):
-            return None  # not a study cell (e.g. a cache keyed by other axes)
-        reg = self.registered_by
-        value = cell.get(reg, self.data["default"][reg])
-        if value not in self.data["protocols"]:
-            return f"{reg} '{value}' is not pre-registered ({sorted(self.data['protocols'])})"
-        for axis in self.data["axes"]:
-            if axis in cell:
-                allowed = self.allowed(cell, axis)
-                if cell[axis] not in allowed:
-                    return f"{axis}={cell[axis]} is not pre-registered for {reg} {value} (allowed: {allowed})"
-        return None
-
-
-def load_freeze(path: Path) -> Freeze:
-    data = schema.validate(_load_yaml(path), FreezeModel, path)
-    reg, axes = data["registered_by"], list(data["axes"])
-    if data["default"].get(reg) not in data["protocols"]:
-        raise ConfigError(path, f"default.{reg}", f"{data['default'].get(reg)!r} is not one of protocols")
-    for name, proto in data["protocols"].items():
-        for axis in proto or {}:
-            if axis not in axes:
-                raise ConfigError(path, f"protocols.{name}.{axis}", "not an axis", f"axes are {axes}")
-    order = [reg, *axes]  # the registering axis is fixed first, then the axes in order
-    for i, add in enumerate(data.get("additions") or []):
-        where = f"additions[{i}]"
-        if not isinstance(add, dict) or add.get("axis") not in axes or not isinstance(add.get("values"), list):
-            raise ConfigError(path, where, "needs axis (one of axes) and values (a list)")
-        for a in add.get("where", {}):
-            if a not in order or order.index(a) >= order.index(add["axis"]):
-                raise ConfigError(
-                    path, f"{where}.where.{a}", f"must be an axis that comes before '{add['axis']}'", f"order: {order}"
-                )
-    return Freeze(path=path, data=data)
-
-
-def check_bindings(freeze: Freeze, profile: Profile) -> list[dict]:
-    """Compare the profile's protocol values with the frozen constants.
-
-    A difference is an error unless the profile declares it under ``freeze_overrides`` with a
-    reason; declared deviations are returned so that every artifact can be stamped with them.
-    """
-    overrides = profile.data.get("freeze_overrides", {}) or {}
-    deviations = []
-    for const, profile_key in (freeze.data.get("bindings") or {}).items():
-        frozen = get_path(freeze.data["protocol_constants"], const, freeze.path, f"protocol_constants.{const}")
-        parent = profile_key.rsplit(".", 1)[0]
-        if "." in profile_key and not has_path(profile.data, parent):
-            continue  # an entry the profile does not configure (an encoder it never runs): nothing to bind
-        actual = profile.get(profile_key, f"{profile_key} (bound to freeze constant {const})")
-        if actual == frozen:
-            continue
-        overridden = [
-            k
-            for k in profile.overrides
-            if k == profile_key or profile_key.startswith(k + ".") or k.startswith(profile_key + ".")
-        ]
-        if const not in overrides and overridden:
-            # an undeclared deviation given on the command line: allowed, labelled exploratory
-            deviations.append(
-                {
-                    "constant": const,
-                    "frozen": frozen,
-                    "profile": actual,
-                    "profile_key": profile_key,
-                    "reason": f"--set {overridden[0]} (undeclared)",
-                    "exploratory": True,
-                }
-            )
-            continue
-        if const not in overrides:
-            raise ConfigError(
-                profile.path,
-                profile_key,
-                f"{actual!r} differs from the frozen {const}={frozen!r} in {freeze.path.name}",
-                f"use the frozen value, or declare 'freeze_overrides: {{{const}: <reason>}}'",
-            )
-        deviations.append(
-            {
-                "constant": const,
-                "frozen": frozen,
-                "profile": actual,
-                "profile_key": profile_key,
-                "reason": overrides[const],
-                "exploratory": False,
-            }
-        )
-    for const in overrides:
-        if const not in (freeze.data.get("bindings") or {}):
-            raise ConfigError(
-                profile.path,
-                f"freeze_overrides.{const}",
-                "not a bound freeze constant",
-                f"bound constants: {sorted(freeze.data.get('bindings') or {})}",
-            )
-    return deviations
 
 
 def placeholders(key: str) -> list[str]:

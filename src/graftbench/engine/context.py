@@ -26,14 +26,14 @@ class Upstream:
     """One upstream artifact a node reads: the upstream node's cell (None for a plain stage) and folder."""
 
     cell_id: str | None
-    cell: dict | None
+    cell: Any  # the upstream node's cell model (pipeline.yaml `cells:`), or None
     folder: Path
 
 
 @dataclasses.dataclass
 class StageContext:
     stage: str
-    cell: dict | None  # the matrix cell ({"backbone": "smolvla", ...}) or None
+    cell: Any  # the matrix cell as pipeline.yaml's `cells:` model types it (`ctx.cell.encoder`), or None
     cell_id: str | None
     params: dict[str, Any]  # resolved profile values, by the dotted keys pipeline.yaml lists
     upstream: dict[str, list[Upstream]]  # upstream stage -> the artifacts of it this node reads
@@ -56,8 +56,7 @@ class StageContext:
     @property
     def cfg(self) -> ConfigSlice:
         """The typed slice of the profile this stage declares: only its `params:` can be read."""
-        root = self.typed if self.typed is not None else _nest(self.params)
-        return ConfigSlice(root, frozenset(self.params), self.stage)
+        return config_slice(self.typed, self.params, self.stage)
 
     # ---- inputs --------------------------------------------------------------------------------
     def input(self, stage: str) -> Path:
@@ -73,9 +72,9 @@ class StageContext:
         """{cell id: output folder} of every cell of the matrix stage `stage` this node reads."""
         return {u.cell_id or "": u.folder for u in self._upstream(stage)}
 
-    def input_cells(self, stage: str) -> dict[str, dict]:
-        """{cell id: cell} of the cells `inputs_by_cell` returns."""
-        return {u.cell_id or "": u.cell or {} for u in self._upstream(stage)}
+    def input_cells(self, stage: str) -> dict[str, Any]:
+        """{cell id: cell model} of the cells `inputs_by_cell` returns."""
+        return {u.cell_id or "": u.cell for u in self._upstream(stage)}
 
     def _upstream(self, stage: str) -> list[Upstream]:
         if stage not in self.upstream:
@@ -159,15 +158,9 @@ class ConfigSlice:
 _NONE = object()
 
 
-def plain(value: Any) -> Any:
-    """A typed config value as plain JSON data (a mapping for a model), for code that reads mappings."""
-    if isinstance(value, ConfigSlice):  # a schema-less mapping served through the declaration
-        return plain(value._value)
-    if hasattr(value, "model_dump"):
-        return value.model_dump(mode="json")
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    return value
+def config_slice(typed: Any, params: dict[str, Any], stage: str) -> ConfigSlice:
+    """The declared slice of a profile: of its typed model, or of the resolved params without one."""
+    return ConfigSlice(typed if typed is not None else _nest(params), frozenset(params), stage)
 
 
 def _nest(params: dict[str, Any]) -> Fields:

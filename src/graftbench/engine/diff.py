@@ -14,6 +14,7 @@ from pathlib import Path
 
 from . import results_log
 from .errors import ConfigError, StoreError
+from .plan import split_settings
 from .store import Manifest
 
 
@@ -89,6 +90,18 @@ def diff_stores(store_a: Path, store_b: Path, profile: str) -> list[dict]:
     return rows
 
 
+def diff_paths(a: str, b: str, workspace_of, store_profile: str) -> tuple[str, list[dict]]:
+    """(kind, rows) of `graftbench diff A B`: two results logs (a .jsonl), two stores (a folder
+    with objects/) or two profiles; `workspace_of(profile)` loads a workspace (None: the given
+    profile), `store_profile` is the profile whose refs two stores are compared by."""
+    pa, pb = Path(a), Path(b)
+    if pa.suffix == ".jsonl" or pb.suffix == ".jsonl":
+        return "results", diff_results(read_rows(pa), read_rows(pb), workspace_of(None).freeze.axes)
+    if (pa / "objects").is_dir() or (pb / "objects").is_dir():
+        return "stores", diff_stores(pa, pb, store_profile)
+    return "profiles", diff_plans(workspace_of(a), workspace_of(b))
+
+
 def diff_plans(ws_a, ws_b) -> list[dict]:
     """Two profiles (or one profile with and without --set): per node, the params that differ."""
     rows = []
@@ -98,8 +111,8 @@ def diff_plans(ws_a, ws_b) -> list[dict]:
         if label not in labels_a or label not in labels_b:
             rows.append({"node": label, "only_in": "A" if label in labels_a else "B", "changes": []})
             continue
-        pa, _ = ws_a.planner.split_settings(ws_a.resolved_params(labels_a[label]))
-        pb, _ = ws_b.planner.split_settings(ws_b.resolved_params(labels_b[label]))
+        pa, _ = split_settings(ws_a.pipeline.settings, ws_a.resolved_params(labels_a[label]))
+        pb, _ = split_settings(ws_b.pipeline.settings, ws_b.resolved_params(labels_b[label]))
         changes = [{"kind": "params", "name": n, "old": o, "new": v} for n, o, v in diff_values(pa, pb)]
         rows.append({"node": label, "changes": changes})
     return rows

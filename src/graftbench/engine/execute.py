@@ -30,8 +30,9 @@ from .stamp import environment_stamp, git_stamp, host_stamp, peak_gpu_mb, peak_r
 from .store import Manifest, _store_error
 
 if TYPE_CHECKING:
+    from .nodes import Node
     from .plan import PlanEntry
-    from .workspace import Node, Workspace
+    from .workspace import Workspace
 
 
 def execute(
@@ -143,6 +144,7 @@ def _manifest(ws: Workspace, node: Node, entry: PlanEntry, ctx: StageContext, ex
         execution={
             **execution,
             "host": host_stamp(),
+            "pid": os.getpid(),  # the worker process (a run's timeline puts each node on its worker)
             "overrides": dict(ws.overrides),
             "notes": ctx.notes,
             # settings in force that can change the last bits of the outputs on CPU
@@ -180,14 +182,20 @@ def run_node_job(
     root: str, profile: str, store_root: str, exploratory: bool, overrides: list, label: str, key: str, force: bool
 ) -> Manifest:
     """Entry point of one worker process or SLURM job: rebuild the workspace, check the key, run."""
+    from .plan import Planner
     from .workspace import Workspace
 
     ws = Workspace(Path(root), profile, Path(store_root), exploratory, overrides=overrides)
+    planner = Planner(ws)
     node = ws.node(label)
-    done = ws.fresh_upstream(node.stage.name)  # the fresh upstream artifacts, as the submitter saw them
-    entry = ws.assess(node, done)
+    done = planner.fresh_upstream(node.stage.name)  # the fresh upstream artifacts, as the submitter saw them
+    entry = planner.assess(node, done)
     if entry.components is None:
-        why = [f"{e.node.label}: {e.state}, {e.reason}" for e in ws.plan([node.stage.name]) if e.node.label not in done]
+        why = [
+            f"{e.node.label}: {e.state}, {e.reason}"
+            for e in planner.plan([node.stage.name])
+            if e.node.label not in done
+        ]
         raise StageFailed(label, f"inputs not available on the worker: {entry.reason} ({'; '.join(why[:2])})")
     if entry.key != key:
         raise StageFailed(

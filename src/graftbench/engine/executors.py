@@ -17,11 +17,12 @@ import sys
 from .errors import ConfigError, GraftbenchError, Interrupted, StageFailed
 
 
-def make_executor(name: str, ws, job, workers: int | None = None, out=None, progress=None):
-    """`job` is the module-level function a worker calls with `job_args` (picklable by name, so
-    this module never imports the scheduler)."""
+def make_executor(name: str, ws, job, run_here, workers: int | None = None, out=None, progress=None):
+    """`job` is the module-level function a worker calls with `job_args` (picklable by name);
+    `run_here(entry, done, force, out)` runs a node in this process. Both come from the scheduler,
+    so this module imports neither it nor the execution."""
     if name == "local":
-        return LocalExecutor(ws, job, workers, out, progress)
+        return LocalExecutor(ws, job, run_here, workers, out, progress)
     if name == "slurm":
         return SlurmExecutor(ws, job, out, progress)
     raise ConfigError("--executor", name, "unknown executor", "use 'local' or 'slurm'")
@@ -61,8 +62,8 @@ class LocalExecutor:
     node's key, exactly like a SLURM job.
     """
 
-    def __init__(self, ws, job, workers: int | None = None, out=None, progress=None):
-        self.ws, self.job = ws, job
+    def __init__(self, ws, job, run_here, workers: int | None = None, out=None, progress=None):
+        self.ws, self.job, self.run_here = ws, job, run_here
         self.out = out or sys.stderr
         self.progress = progress or _NoProgress()
         settings = dict(ws.profile.data.get("executor", {}).get("local", {}) or {})
@@ -111,7 +112,7 @@ class LocalExecutor:
             entry, done, force = self.queued.pop(0)
             self.progress.started([entry.node.label])
             try:
-                result = (entry, self.ws.execute(entry.node, entry, done, force=force, out=self.out), None)
+                result = (entry, self.run_here(entry, done, force, self.out), None)
             except StageFailed as exc:
                 print(f"!! {exc}", file=self.out)
                 result = (entry, None, str(exc))

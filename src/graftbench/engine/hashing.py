@@ -125,7 +125,8 @@ def glob_files(root: Path, patterns: Iterable[str]) -> list[Path]:
 # A stage's code is its entry module plus every module of this package (and of the entry's own
 # top-level package, e.g. the repository's stages/) that it imports, transitively, found by
 # reading import statements (nothing is imported, so this is cheap).
-# The engine package itself is excluded: it runs stages but does not shape their results.
+# The engine package itself is excluded: it runs stages but does not shape their results; so is
+# what pipeline.yaml lists under `outside_keys` (`excluded`), each with the reason it cannot.
 
 PACKAGE = "graftbench"
 CODE_DIGEST_VERSION = 1  # part of the memo's keys: a change of `source_digest` or `_imports` must bump it
@@ -162,7 +163,9 @@ def _imports(module: str, file: Path, tops: set[str]) -> set[str]:
     return {m for m in found if m.split(".", 1)[0] in tops}
 
 
-def module_closure(module: str, roots: list[Path], memo: HashMemo | None = None) -> dict[str, Path]:
+def module_closure(
+    module: str, roots: list[Path], memo: HashMemo | None = None, excluded: tuple[str, ...] = ()
+) -> dict[str, Path]:
     """{module name: file} for a module and the local modules it imports, transitively.
 
     Local means this package or the entry module's own top-level package (tests define stages
@@ -172,7 +175,7 @@ def module_closure(module: str, roots: list[Path], memo: HashMemo | None = None)
     todo, seen = [module], {}
     while todo:
         name = todo.pop()
-        if name in seen or name.startswith(EXCLUDED_PREFIXES):
+        if name in seen or _outside(name, EXCLUDED_PREFIXES + tuple(excluded)):
             continue
         file = _module_file(name, roots)
         if file is None:
@@ -188,6 +191,10 @@ def module_closure(module: str, roots: list[Path], memo: HashMemo | None = None)
             found = memo.derived(file, kind, lambda f, name=name: json.dumps(sorted(_imports(name, f, tops))))
             todo.extend(json.loads(found))
     return seen
+
+
+def _outside(name: str, excluded: tuple[str, ...]) -> bool:
+    return any(name == e or name.startswith(e + ".") for e in excluded)
 
 
 def _strip_docstrings(tree: ast.AST) -> ast.AST:
@@ -211,9 +218,11 @@ def source_digest(path: Path) -> str:
     return sha256_text(ast.dump(tree, annotate_fields=True, include_attributes=False))
 
 
-def code_digests(module: str, roots: list[Path], memo: HashMemo | None = None) -> dict[str, str]:
+def code_digests(
+    module: str, roots: list[Path], memo: HashMemo | None = None, excluded: tuple[str, ...] = ()
+) -> dict[str, str]:
     """{module: source_digest} of a stage's code; `memo` remembers each file's digest and imports."""
-    closure = sorted(module_closure(module, roots, memo).items())
+    closure = sorted(module_closure(module, roots, memo, excluded).items())
     if memo is None:
         return {name: source_digest(path) for name, path in closure}
     return {name: memo.derived(path, f"ast/v{CODE_DIGEST_VERSION}", source_digest) for name, path in closure}

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import itertools
 
-from .config import Freeze
 from .errors import ConfigError, FreezeViolation
+from .freeze import Freeze
 
 
 def cell_id(cell: dict, axes: list[str]) -> str:

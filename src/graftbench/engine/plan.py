@@ -27,15 +27,18 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from . import matrix as mx
-from .config import ConfigError, fill
+from .config import ConfigError
 from .errors import StoreError
 from .hashing import code_digests, glob_files, sha256_json
+from .nodes import load_object
 from .progress import Progress
+from .speed import first_estimate
 from .store import Manifest, manifest_inputs_digest
 
 if TYPE_CHECKING:
     from .config import StageSpec
-    from .workspace import Node, Workspace
+    from .nodes import Node
+    from .workspace import Workspace
 
 FRESH, STALE, MISSING, CORRUPT = "fresh", "stale", "missing", "corrupt"
 
@@ -75,21 +78,15 @@ class Planner:
     def _module_code(self, module: str) -> dict:
         key = f"module:{module}"
         if key not in self._code:
-            self._code[key] = code_digests(module, [self.ws.root / "src", self.ws.root], self.ws.store.memo)
+            roots, outside = [self.ws.root / "src", self.ws.root], tuple(self.ws.pipeline.outside_keys)
+            self._code[key] = code_digests(module, roots, self.ws.store.memo, outside)
         return self._code[key]
-
-    def uses(self, node: Node) -> dict:
-        """{registry path: data} of every registry entry section the node declares it reads."""
-        out: dict = {}
-        for use in node.stage.uses:
-            out.update(self.ws.registries.resolve(use, node.cell, f"stages.{node.stage.name}.uses"))
-        return out
 
     def node_code(self, node: Node, used: dict | None = None) -> dict:
         """The stage's code, plus the closure of each used registry entry's `code` module (a
         backbone's folder joins the keys of its own cells only)."""
         code = dict(self.code(node.stage))
-        for module in self.ws.registries.code_modules(list(used if used is not None else self.uses(node))):
+        for module in self.ws.registries.code_modules(list(used if used is not None else self.ws.uses(node))):
             found = self._module_code(module)
             if not found:
                 raise ConfigError(
@@ -98,30 +95,8 @@ class Planner:
             code.update(found)
         return dict(sorted(code.items()))
 
-    def resolved_params(self, node: Node) -> dict:
-        """Every profile value the node declares, settings included (what the stage reads)."""
-        out = {}
-        for p in node.stage.params:
-            key = fill(p, node.cell)
-            out[key] = self.ws.profile.get(key, f"{key} (read by stage '{node.stage.name}')")
-        return out
-
     def split_settings(self, params: dict) -> tuple[dict, dict]:
-        """(params less the execution settings, {setting: value}) for the key and the manifest."""
-        keyed, settings = copy.deepcopy(params), {}
-        for setting in self.ws.pipeline.settings:
-            for declared in list(keyed):
-                if setting == declared:
-                    settings[setting] = keyed.pop(declared)
-                elif setting.startswith(declared + "."):
-                    parent, *rest = setting[len(declared) + 1 :].split(".")
-                    holder = keyed[declared]
-                    for part in [parent, *rest][:-1]:
-                        holder = holder.get(part) if isinstance(holder, dict) else None
-                    last = [parent, *rest][-1]
-                    if isinstance(holder, dict) and last in holder:
-                        settings[setting] = holder.pop(last)
-        return keyed, settings
+        return split_settings(self.ws.pipeline.settings, params)
 
     # ---- the key -----------------------------------------------------------------------------
     def _inputs(self, node: Node, done: dict[str, Manifest]) -> tuple[dict | None, str, bool, bool]:
@@ -148,8 +123,8 @@ class Planner:
         inputs, why, exploratory, from_release = self._inputs(node, done)
         if inputs is None:
             return None, why, {}
-        params, settings = self.split_settings(self.resolved_params(node))
-        used = self.uses(node)
+        params, settings = self.split_settings(self.ws.resolved_params(node))
+        used = self.ws.uses(node)
         if any(k == e or k.startswith(e + ".") or e.startswith(k + ".") for k in params for e in ws.exploratory_keys):
             exploratory = True
         files = {
@@ -159,7 +134,7 @@ class Planner:
         }
         comps = {
             "stage": node.stage.name,
-            "cell": node.cell,
+            "cell": node.axes,
             "params": params,
             "registry": used,
             "files": files,
@@ -231,8 +206,6 @@ class Planner:
         else the stage's own estimate (pipeline.yaml `estimate`), else a default. Keys are not
         computed here: a no-op run must stay cheap, so "expected to compute" is a guess from the
         node's last manifest (its params and code); the run itself calls `assess`."""
-        from .workspace import load_object
-
         labels, previous, stage_times = {}, {}, {}
         for name in names:
             spec = self.ws.pipeline.stages[name]
@@ -241,20 +214,43 @@ class Planner:
                 wall = (old.execution.get("wall_s") or 0.0) if old is not None else None
                 if wall is not None:
                     stage_times.setdefault(name, []).append(wall)
-                selected = spec.matrix is None or mx.matches(node.cell, only_sel)
+                selected = spec.matrix is None or mx.matches(node.axes, only_sel)
                 if selected and (old is None or name in forced or not self._looks_fresh(node, old)):
                     labels[node.label] = name
                     if wall is not None:
                         previous[node.label] = wall
                     elif spec.estimate:
                         fn = load_object(spec.estimate, self.ws.root, f"stages.{name}.estimate")
-                        previous[node.label] = float(fn(node.cell or {}, self.resolved_params(node)))
+                        # the whole typed profile: an estimate needs sizes its stage reads through
+                        # its inputs (a suite's frames), and no estimate is part of a key;
+                        # its Work is divided by this machine's probed speed (engine/speed.py)
+                        typed = self.ws.profile.typed
+                        cfg = typed if typed is not None else self.ws.config_slice(node)
+                        previous[node.label] = first_estimate(fn, node.cell, cfg, self.ws.store.root)
         return Progress.estimate(stage_times, previous, labels)
 
     def _looks_fresh(self, node: Node, old: Manifest) -> bool:
-        params, _ = self.split_settings(self.resolved_params(node))
+        params, _ = self.split_settings(self.ws.resolved_params(node))
         comps = old.components
         return comps.get("params") == params and comps.get("code") == self.node_code(node)
+
+
+def split_settings(declared_settings, params: dict) -> tuple[dict, dict]:
+    """(params less the execution settings, {setting: value}) for the key and the manifest."""
+    keyed, settings = copy.deepcopy(params), {}
+    for setting in declared_settings:
+        for declared in list(keyed):
+            if setting == declared:
+                settings[setting] = keyed.pop(declared)
+            elif setting.startswith(declared + "."):
+                parent, *rest = setting[len(declared) + 1 :].split(".")
+                holder = keyed[declared]
+                for part in [parent, *rest][:-1]:
+                    holder = holder.get(part) if isinstance(holder, dict) else None
+                last = [parent, *rest][-1]
+                if isinstance(holder, dict) and last in holder:
+                    settings[setting] = holder.pop(last)
+    return keyed, settings
 
 
 def _from_release(manifest: Manifest) -> bool:

@@ -17,12 +17,13 @@ from datetime import UTC, datetime
 from typing import TYPE_CHECKING
 
 from ..atomic import write_json_atomic, write_text_atomic
+from . import lastrun
 from .stamp import environment_digest
 from .store import Manifest
 
 if TYPE_CHECKING:
-    from .schedule import RunReport
-    from .workspace import Node, Workspace
+    from .nodes import Node, RunReport
+    from .workspace import Workspace
 
 
 def history(ws: Workspace, node: Node, done: dict[str, Manifest]) -> list[dict]:
@@ -171,6 +172,7 @@ def write_run_record(ws: Workspace, report: RunReport, done: dict[str, Manifest]
     }
     name = f"{datetime.fromtimestamp(started, UTC):%Y%m%dT%H%M%S}-{os.getpid()}.json"
     write_json_atomic(ws.store.root / "runs" / ws.profile.name / name, record)
+    lastrun.write(ws, record, done, started)  # results/<profile>/last_run.js: the same run, for a page opened from disk
 
 
 def iso(t: float) -> str:

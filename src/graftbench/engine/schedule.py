@@ -9,7 +9,6 @@ enters a key or an output; the report and the run record list nodes in the DAG's
 
 from __future__ import annotations
 
-import dataclasses
 import graphlib
 import heapq
 import sys
@@ -21,40 +20,16 @@ from . import matrix as mx
 from .bundle import Bundle
 from .config import ConfigError
 from .errors import StageFailed
-from .execute import publish_refs, run_node_job
+from .execute import execute, publish_refs, run_node_job
 from .executors import make_executor
-from .plan import CORRUPT, FRESH, PlanEntry
+from .nodes import Node, RunOptions, RunReport, load_object
+from .plan import CORRUPT, FRESH, PlanEntry, Planner
 from .progress import Progress
 from .provenance import collect, write_index, write_run_record
 from .store import Manifest
 
 if TYPE_CHECKING:
-    from .workspace import Node, Workspace
-
-
-@dataclasses.dataclass
-class RunReport:
-    ran: list[str] = dataclasses.field(default_factory=list)
-    reused: list[str] = dataclasses.field(default_factory=list)
-    skipped: list[str] = dataclasses.field(default_factory=list)
-    corrupt: list[str] = dataclasses.field(default_factory=list)
-    would_run: list[str] = dataclasses.field(default_factory=list)
-    planned: list[str] = dataclasses.field(default_factory=list)
-    imported: list[str] = dataclasses.field(default_factory=list)
-    failed: dict[str, str] = dataclasses.field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    def summary(self) -> str:
-        s = f"ran {len(self.ran)}, reused {len(self.reused)}, failed {len(self.failed)}, skipped {len(self.skipped)}"
-        if self.would_run:
-            s += f", would run {len(self.would_run)}"
-        if self.corrupt:
-            s += f", recomputed after failed verification {len(self.corrupt)}"
-        if self.imported:
-            s += f", taken from the release bundle {len(self.imported)}"
-        return s
+    from .workspace import Workspace
 
 
 def run(
@@ -69,8 +44,6 @@ def run(
     heads: Path | None = None,
 ) -> RunReport:
     """Run what is stale up to `stages` (all, if none), reusing what is fresh; see the module doc."""
-    from .workspace import load_object
-
     out = out or sys.stderr
     started = time.time()
     for name in stages or []:
@@ -78,12 +51,10 @@ def run(
             raise ConfigError(
                 ws.pipeline.path, f"stages.{name}", "no such stage", f"stages are {list(ws.pipeline.stages)}"
             )
-    ws.run_options = {"executor": executor, "dry_run": dry_run}  # what a preflight may need to know
-    for check in ws.pipeline.preflight:  # e.g. the input lock: refuse before any work
-        load_object(check, ws.root, f"preflight[{check}]")(ws)
+    preflight(ws, RunOptions(executor=executor, dry_run=dry_run))
     ws.store.clean_tmp()
     only_sel = mx.parse_only(only)
-    mx.check_only(only_sel, [n.cell for ns in ws.nodes.values() for n in ns if n.cell])
+    mx.check_only(only_sel, [n.axes for ns in ws.nodes.values() for n in ns if n.axes])
     report = RunReport()
     names = _implemented(ws, ws.pipeline.upstream_closure(stages) if stages else ws.pipeline.order(), report, out)
     forced = set(stages or names) if force else set()
@@ -94,6 +65,13 @@ def run(
     if not dry_run:
         write_run_record(ws, report, scheduler.done, started)
     return report
+
+
+def preflight(ws: Workspace, options: RunOptions) -> None:
+    """pipeline.yaml's `preflight` checks (the input lock, the machine), before any work: `run`,
+    `run --dry-run` and `status` refuse what one of them refuses, in the same line."""
+    for check in ws.pipeline.preflight:
+        load_object(check, ws.root, f"preflight[{check}]")(ws, options)
 
 
 def _implemented(ws: Workspace, names: list[str], report: RunReport, out) -> list[str]:
@@ -133,7 +111,8 @@ class Scheduler:
         self.position = {n.label: i for i, n in enumerate(self.order)}  # the DAG's order
         self.done: dict[str, Manifest] = {}
         self.index: dict[str, str] = {}  # node label -> store folder (results/<profile>/artifacts.json)
-        self.estimates = {} if dry_run else ws.planner.estimates(names, only_sel, forced)
+        self.planner = Planner(ws)
+        self.estimates = {} if dry_run else self.planner.estimates(names, only_sel, forced)
         self.progress: Progress | None = None
         self.bundle: Bundle | None = None
 
@@ -143,7 +122,9 @@ class Scheduler:
         ws = self.ws
         shown = int(workers or ws.local_workers()) if executor == "local" else len(self.estimates) or 1
         self.progress = None if self.dry_run else Progress(self.estimates, shown, self.out, quiet=ws.quiet)
-        runner = make_executor(executor, ws, run_node_job, workers, out=self.out, progress=self.progress)
+        runner = make_executor(
+            executor, ws, run_node_job, self._run_here, workers, out=self.out, progress=self.progress
+        )
         self.bundle = bundle
         priority = critical_path(ws, self.order, self.estimates)
         reads = {n.label: [u.label for u in ws.reads(n)] for n in self.order}
@@ -203,6 +184,9 @@ class Scheduler:
             self.done.pop(label, None)
             self.report.failed[label] = error
 
+    def _run_here(self, entry: PlanEntry, done: dict[str, Manifest], force: bool, out) -> Manifest:
+        return execute(self.ws, entry.node, entry, done, force=force, out=out)
+
     def _published(self, node: Node, key: str) -> None:
         self.index[node.label] = str(publish_refs(self.ws, node, key))
 
@@ -210,8 +194,8 @@ class Scheduler:
         """What to do with a node whose upstream has settled: the entry to run, or None when it is
         reused, imported from a bundle, skipped, not selected, or only printed (dry run)."""
         name, report, out, done = node.stage.name, self.report, self.out, self.done
-        entry = self.ws.assess(node, done)
-        if node.stage.matrix is not None and not mx.matches(node.cell, self.only_sel):
+        entry = self.planner.assess(node, done)
+        if node.stage.matrix is not None and not mx.matches(node.axes, self.only_sel):
             return None  # not selected: its artifact is used if fresh
         if entry.components is None:
             print(f"-- {node.label}: skipped, {entry.reason}", file=out)

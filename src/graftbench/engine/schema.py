@@ -154,62 +154,73 @@ def _locate(schema, data, loc: list, error: dict, lenient: bool = False):
     i = 0
     while i < len(loc):
         part = loc[i]
-        members = [m for m in _members(tp) if m is not type(None)]
-        if len(members) > 1:
-            meant = _pick_member(tp, value)
-            tag = _tag_field([m for m in members if _is_model(m)])
-            if meant is None and tag and isinstance(value, dict):
-                return (
-                    _join(path, tag),
-                    typing.Literal[_tag_values(members, tag)],
-                    value.get(tag, _MISSING),
-                    None,
-                    False,
-                )
-            # pydantic names the member it tried: a tag value, a model name or a type's repr
-            if isinstance(part, str) and _names_member(part, members, tag):
-                if not lenient and meant is not None and not _names_member(part, [meant], tag):
-                    return None  # the error of another member
-                tp = meant if meant is not None else members[0]
-                i += 1
-                continue
-            tp = meant if meant is not None else tp
-        tp = _unwrap(tp)
-        if _is_model(tp):
-            owner = tp
-            field = tp.model_fields.get(str(part))
-            path = _join(path, str(part))
-            value = value.get(part, _MISSING) if isinstance(value, dict) else _MISSING
-            tp = field.annotation if field is not None else Any
-        elif typing.get_origin(tp) is dict:
-            key_tp, value_tp = typing.get_args(tp) or (str, Any)
-            path = _join(path, str(part))
-            if i + 1 < len(loc) and loc[i + 1] == "[key]":  # the key failed its type (an unknown protocol)
-                return path, key_tp, part, None, True
-            value = value.get(part, _MISSING) if isinstance(value, dict) else _MISSING
-            tp, owner = value_tp, None
-        elif typing.get_origin(tp) is tuple:
-            args = typing.get_args(tp)
-            if not isinstance(value, list | tuple) or len(value) != len(args):
-                return path, tp, value, None, True  # a list of the wrong length: said of the whole
-            path, value, tp, owner = f"{path}[{part}]", value[part], args[part], None
-        elif typing.get_origin(tp) is list or tp is list:
-            args = typing.get_args(tp)
-            ok = isinstance(value, list) and isinstance(part, int) and part < len(value)
-            path, value, tp, owner = f"{path}[{part}]", value[part] if ok else _MISSING, args[0] if args else Any, None
-        else:
-            path = _join(path, str(part))
+        tp, outcome = _union_member(tp, value, path, part, lenient)
+        if outcome == "another member's":
+            return None
+        if isinstance(outcome, tuple):
+            return outcome
+        if outcome != "named the member":
+            step = _descend(tp, value, path, owner, part, loc[i + 1] if i + 1 < len(loc) else None)
+            if len(step) == 5:  # located before the end of loc
+                return step
+            tp, value, path, owner = step
         i += 1
+    return _at_end(tp, value, path, owner, error)
+
+
+def _union_member(tp, value, path: str, part, lenient: bool):
+    """At a union: (the member the value is meant to be, or tp, and an outcome): None to go on,
+    "named the member" when `part` is pydantic's name of it, "another member's" when the error is
+    raised inside a member the value is not, or the located tag field when no member fits."""
+    members = [m for m in _members(tp) if m is not type(None)]
+    if len(members) <= 1:
+        return tp, None
+    meant = _pick_member(tp, value)
+    tag = _tag_field([m for m in members if _is_model(m)])
+    if meant is None and tag and isinstance(value, dict):
+        return tp, (_join(path, tag), typing.Literal[_tag_values(members, tag)], value.get(tag, _MISSING), None, False)
+    # pydantic names the member it tried: a tag value, a model name or a type's repr
+    if isinstance(part, str) and _names_member(part, members, tag):
+        if not lenient and meant is not None and not _names_member(part, [meant], tag):
+            return tp, "another member's"
+        return (meant if meant is not None else members[0]), "named the member"
+    return (meant if meant is not None else tp), None
+
+
+def _descend(tp, value, path: str, owner, part, next_part):
+    """One loc step into a model, mapping, tuple or list: (type, value, path, owner) below it, or a
+    located 5-tuple when the step itself is what failed (a key's type, a tuple's length)."""
+    tp = _unwrap(tp)
+    origin = typing.get_origin(tp)
+    if _is_model(tp):
+        field = tp.model_fields.get(str(part))
+        below = value.get(part, _MISSING) if isinstance(value, dict) else _MISSING
+        return (field.annotation if field is not None else Any), below, _join(path, str(part)), tp
+    if origin is dict:
+        key_tp, value_tp = typing.get_args(tp) or (str, Any)
+        path = _join(path, str(part))
+        if next_part == "[key]":  # the key failed its type (an unknown protocol)
+            return path, key_tp, part, None, True
+        return value_tp, (value.get(part, _MISSING) if isinstance(value, dict) else _MISSING), path, None
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            return path, tp, value, None, True  # a list of the wrong length: said of the whole
+        return args[part], value[part], f"{path}[{part}]", None
+    if origin is list or tp is list:
+        args = typing.get_args(tp)
+        ok = isinstance(value, list) and isinstance(part, int) and part < len(value)
+        return (args[0] if args else Any), (value[part] if ok else _MISSING), f"{path}[{part}]", None
+    return tp, value, _join(path, str(part)), owner
+
+
+def _at_end(tp, value, path: str, owner, error: dict):
+    """The located field once loc is walked: a union's missing or unknown tag, a tuple's length."""
     members = [m for m in _members(tp) if m is not type(None)]
     tag = _tag_field([m for m in members if _is_model(m)])
     if tag and error["type"].startswith("union_tag"):  # no tag, or one that names no member
-        return (
-            _join(path, tag),
-            typing.Literal[_tag_values(members, tag)],
-            (value.get(tag, _MISSING) if isinstance(value, dict) else _MISSING),
-            None,
-            False,
-        )
+        located = value.get(tag, _MISSING) if isinstance(value, dict) else _MISSING
+        return _join(path, tag), typing.Literal[_tag_values(members, tag)], located, None, False
     if typing.get_origin(_unwrap(tp)) is tuple and error["type"] in ("too_short", "too_long", "tuple_type"):
         return path, tp, value, None, True
     return path, tp, value, owner, False

@@ -1,12 +1,15 @@
 """One repository's loaded declarations and its store: pipeline.yaml, a profile, freeze.yaml, the
 registries, the DAG's nodes (stages and matrix cells) and which nodes each node reads.
 
-The jobs done on a workspace live in their own modules, each a function of the workspace:
-  plan.py        keys, components, freshness and its reasons, time estimates
-  schedule.py    `graftbench run`: the ready loop over the DAG (graphlib), longest path first
+The jobs done on a workspace live in their own modules, which import this one and never the
+other way round (nodes.py holds the types they share):
+  plan.py        `Planner(ws)`: keys, components, freshness and its reasons, time estimates
+  schedule.py    `run(ws, ...)`: `graftbench run`, the ready loop over the DAG, longest path first
   execute.py     one node under its lock: the stage call, its manifest, publishing, refs
   provenance.py  the joined results rows, the run record, the index, a node's history
-`Workspace` keeps thin methods for the calls other code makes (`plan`, `run`, `assess`, ...).
+Loading checks the pipeline, the freeze list, the profile (its schema and `--set`), the
+registries and every matrix cell (its axes, the freeze list, the cell schema) together, once:
+`status`, `run --dry-run` and `run` meet the same refusal in the same line.
 
 Code outside the engine finds an artifact by the file it holds, never by a stage's name:
 `stage_writing("datasets.json")` is the one stage that declares that output in pipeline.yaml,
@@ -15,42 +18,27 @@ Code outside the engine finds an artifact by the file it holds, never by a stage
 
 from __future__ import annotations
 
-import dataclasses
 import os
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from . import matrix as mx
-from . import registry
+from . import registry, schema
 from .config import (
     ConfigError,
-    Freeze,
     Pipeline,
     Profile,
     StageSpec,
-    check_bindings,
-    load_freeze,
+    fill,
     load_pipeline,
     load_profile,
     placeholders,
 )
-from .context import Upstream
+from .context import ConfigSlice, Upstream, config_slice
+from .freeze import Freeze, check_bindings, load_freeze
 from .hashing import sha256_json
-from .plan import PlanEntry, Planner
+from .nodes import Node, load_object
 from .store import Manifest, Store, _store_error
-
-
-@dataclasses.dataclass
-class Node:
-    stage: StageSpec
-    cell: dict | None = None
-    cell_id: str | None = None
-    exploratory: bool = False
-
-    @property
-    def label(self) -> str:
-        return f"{self.stage.name}[{self.cell_id}]" if self.cell_id else self.stage.name
 
 
 def find_root(start: Path | None = None) -> Path:
@@ -78,13 +66,6 @@ def resolve_profile_path(root: Path, profile: str) -> Path:
         known = sorted(p.stem for p in (root / "profiles").glob("*.yaml"))
         raise ConfigError(path, "", f"no profile named '{profile}'", f"profiles are {known}")
     return path
-
-
-def load_object(entry: str, root: Path, field: str):
-    """`module:name` of pipeline.yaml (an estimate, a preflight check, a registry schema)."""
-    from .config import _import_object
-
-    return _import_object(entry, [root / "src", root], root / "pipeline.yaml", field)
 
 
 class Workspace:
@@ -130,7 +111,6 @@ class Workspace:
             lambda entry, field: load_object(entry, self.root, field),
         )
         self.nodes: dict[str, list[Node]] = {name: self._expand(spec) for name, spec in self.pipeline.stages.items()}
-        self.planner = Planner(self)
 
     # ---- structure ---------------------------------------------------------------------------
     def _expand(self, spec: StageSpec) -> list[Node]:
@@ -154,7 +134,26 @@ class Workspace:
                         f"stages.{spec.name}.params",
                         f"'{p}' needs axis {missing[0]} but cell {self.cell_id(cell)} has none",
                     )
-        return [Node(spec, cell, self.cell_id(cell), expl) for cell, expl in cells]
+        model = self._cell_model(spec.matrix)
+        return [Node(spec, self._typed_cell(model, spec, cell), self.cell_id(cell), expl) for cell, expl in cells]
+
+    def _cell_model(self, matrix: str):
+        """The model pipeline.yaml's `cells:` names for this matrix (None: cells stay mappings)."""
+        entry = self.pipeline.cells.get(matrix)
+        return load_object(entry, self.root, f"cells.{matrix}") if entry else None
+
+    def _typed_cell(self, model, spec: StageSpec, cell: dict):
+        if model is None:
+            return cell
+        try:
+            return schema.parse(schema.validate(cell, model, self.profile_path), model)
+        except ConfigError as exc:
+            raise ConfigError(
+                self.profile_path,
+                f"matrix.{spec.matrix}",
+                f"cell {self.cell_id(cell)}: {exc.problem}",
+                f"give every cell of matrix '{spec.matrix}' the axes {list(model.model_fields)}",
+            ) from None
 
     def cell_id(self, cell: dict) -> str:
         return mx.cell_id(cell, self.freeze.axes)
@@ -171,10 +170,10 @@ class Workspace:
         on every axis both have (so train[suite=s,encoder=e,...] reads features[encoder=e,suite=s]
         and evaluate[c] reads train[c]); a node without a cell, or without shared axes, reads all."""
         ups = self.nodes[up]
-        if node.cell is None:
+        if node.axes is None:
             return ups
         return [
-            u for u in ups if u.cell is None or all(u.cell[a] == node.cell[a] for a in set(u.cell) & set(node.cell))
+            u for u in ups if u.axes is None or all(u.axes[a] == node.axes[a] for a in set(u.axes) & set(node.axes))
         ]
 
     def reads(self, node: Node) -> list[Node]:
@@ -220,46 +219,22 @@ class Workspace:
         settings = dict(self.profile.data.get("executor", {}).get("local", {}) or {})
         return int(settings.get("workers") or 1)
 
-    # ---- the jobs (plan.py, schedule.py, execute.py) -------------------------------------------
+    # ---- what a node reads of the declarations ------------------------------------------------
     def resolved_params(self, node: Node) -> dict:
-        return self.planner.resolved_params(node)
+        """Every profile value the node declares, settings included (what the stage reads)."""
+        out = {}
+        for p in node.stage.params:
+            key = fill(p, node.axes)
+            out[key] = self.profile.get(key, f"{key} (read by stage '{node.stage.name}')")
+        return out
+
+    def config_slice(self, node: Node) -> ConfigSlice:
+        """The typed slice of the profile the node declares (what its stage and estimate read)."""
+        return config_slice(self.profile.typed, self.resolved_params(node), node.stage.name)
 
     def uses(self, node: Node) -> dict:
-        return self.planner.uses(node)
-
-    def node_code(self, node: Node, used: dict | None = None) -> dict:
-        return self.planner.node_code(node, used)
-
-    def components(self, node: Node, done: dict[str, Manifest]) -> tuple[dict | None, str, dict]:
-        return self.planner.components(node, done)
-
-    def assess(self, node: Node, done: dict[str, Manifest]) -> PlanEntry:
-        return self.planner.assess(node, done)
-
-    def plan(self, stages: Iterable[str] | None = None) -> list[PlanEntry]:
-        return self.planner.plan(stages)
-
-    def fresh_upstream(self, stage: str) -> dict[str, Manifest]:
-        return self.planner.fresh_upstream(stage)
-
-    def run(
-        self,
-        stages: list[str] | None = None,
-        force: bool = False,
-        only: str | None = None,
-        dry_run: bool = False,
-        executor: str = "local",
-        workers: int | None = None,
-        out=None,
-        heads: Path | None = None,
-    ):
-        """`graftbench run`: what is stale, up to `stages` (schedule.run); returns its RunReport."""
-        from .schedule import run
-
-        return run(self, stages, force, only, dry_run, executor, workers, out, heads)
-
-    def execute(self, node: Node, entry: PlanEntry, done: dict[str, Manifest], force: bool = False, out=None):
-        """Run one node under its lock and publish it (execute.execute); what the executors call."""
-        from .execute import execute
-
-        return execute(self, node, entry, done, force=force, out=out)
+        """{registry path: data} of every registry entry section the node declares it reads."""
+        out: dict = {}
+        for use in node.stage.uses:
+            out.update(self.registries.resolve(use, node.axes, f"stages.{node.stage.name}.uses"))
+        return out

@@ -1,7 +1,8 @@
 """One matrix cell, from profile values to a built policy and its data.
 
-A cell is {backbone, suite, encoder, seed, protocol}. Its policy is the backbone variant of the
-profile with the cell's graft; its data are the suite's frame cache and window starts; its
+A cell is a `records.Cell` (backbone, suite, encoder, seed, protocol), its settings the profile
+schema's models (`profile_schema.Backbone`, `Encoder`, `Train`): every default lives in the schema.
+Its policy is the backbone variant of the profile with the cell's graft; its data are the suite's frame cache and window starts; its
 normalisation statistics (`norm_stats`) are the split stage's, from the suite's training episodes.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +20,10 @@ from ..backbones.base import Built, GraftSpec
 from ..backbones.features import Features
 from ..data.frame_cache import FrameCache, WindowDataset
 from ..data.split import NORM_STATS_DIR
+
+if TYPE_CHECKING:
+    from ..profile_schema import Backbone, DataFeatures, Encoder, Train
+    from ..records import Cell
 
 
 @dataclasses.dataclass
@@ -43,32 +49,30 @@ def load_data(split_dir: Path, frames_dir: Path, suite: str) -> CellData:
     )
 
 
-def features_of(data_features: dict, chunk: int, image_size: int) -> Features:
-    return Features(
-        tuple(data_features["cameras"]), data_features["state_dim"], data_features["action_dim"], chunk, image_size
-    )
+def features_of(data_features: DataFeatures, chunk: int, image_size: int) -> Features:
+    return Features(tuple(data_features.cameras), data_features.state_dim, data_features.action_dim, chunk, image_size)
 
 
-def graft_spec(cell: dict, backbone_cfg: dict, encoder_cfg: dict, train_cfg: dict) -> GraftSpec:
+def graft_spec(cell: Cell, backbone: Backbone, encoder: Encoder, train: Train) -> GraftSpec:
     return GraftSpec(
-        protocol=cell["protocol"],
-        encoder=cell["encoder"],
-        grid=backbone_cfg["pool_grid"],
-        pretrained=bool(encoder_cfg.get("pretrained", False)),
-        pretrained_tag=encoder_cfg.get("pretrained_tag"),
-        weights_file=encoder_cfg.get("weights_file"),
-        weights_sha256=encoder_cfg.get("weights_sha256"),
-        normalisation=train_cfg.get("normalisation", "unified"),
-        lora_rank=train_cfg["lora_rank"],
-        seed=int(cell["seed"]),
-        input_size=train_cfg.get("encoder_input"),
+        protocol=cell.protocol,
+        encoder=cell.encoder,
+        grid=backbone.pool_grid,
+        pretrained=encoder.pretrained,
+        pretrained_tag=encoder.pretrained_tag,
+        weights_file=encoder.weights_file,
+        weights_sha256=encoder.weights_sha256,
+        normalisation=train.normalisation,
+        lora_rank=train.lora_rank,
+        seed=cell.seed,
+        input_size=train.encoder_input,
     )
 
 
 def build_cell(
-    cell: dict,
+    backbone_name: str,
     spec: GraftSpec,
-    backbone_cfg: dict,
+    backbone: Backbone,
     features: Features,
     norm_stats: dict,
     device: str,
@@ -78,13 +82,13 @@ def build_cell(
     """`compute_dtype`: the frozen weights' dtype on `device` (recipe.precision.compute_dtype);
     `precision`: the autocast of its forwards (train.precision resolved for `device`)."""
     return build(
-        cell["backbone"],
-        backbone_cfg["variant"],
+        backbone_name,
+        backbone.variant,
         spec,
         features,
         norm_stats,
         device,
-        backbone_cfg.get("layers"),
+        backbone.layers,
         compute_dtype=compute_dtype,
         precision=precision,
     )
@@ -108,7 +112,7 @@ def device() -> str:
 def load_summary(built: Built, device: str) -> tuple[str, dict]:
     """How a cell's backbone was loaded: a log line, and the facts for the node's notes (what the
     checkpoint stores, how the weights are held, the load's seconds and the peak memory so far)."""
-    from ..backbones.base import held_dtypes
+    from ..backbones.loading import held_dtypes
     from ..engine.stamp import peak_rss_mb
 
     load = dict(built.load or {})

@@ -31,8 +31,7 @@ def evaluate(
     progress=lambda it, desc: it,
 ) -> tuple[dict, list[dict]]:
     """-> (metrics, one prediction record per window); `grids` as in recipe.train.fit."""
-    policy, pre, post = built.policy, built.preprocessor, built.postprocessor
-    policy.eval()
+    built.policy.eval()
     vision = built.vision
     if vision is not None:
         vision.reset_control_rng(control_seed)
@@ -45,26 +44,8 @@ def evaluate(
     for b, start in enumerate(progress(starts, "evaluate")):
         idx = list(range(start, min(start + batch_size, len(windows))))
         items = [windows[i] for i in idx]
-        raw = collate(items)
-        batch = pre(dict(raw))  # a copy: the processors may replace entries, and raw units are needed below
-        obs = {k: v for k, v in batch.items() if k != keys.ACTION}
         frames = [int(windows.starts[i]) for i in idx]
-        cached = vision.precomputed(grids.per_camera(frames)) if grids is not None else contextlib.nullcontext()
-        policy.reset()
-        torch.manual_seed(sampling_seed + b)
-        with torch.no_grad(), cached, built.autocast():
-            pred_norm = policy.predict_action_chunk(obs).float()
-        dim = raw[keys.ACTION].shape[-1]
-        pred_norm = pred_norm[..., :dim].cpu()
-        pred = post(pred_norm.clone()).float().cpu()[..., :dim]
-        gt, gt_norm = raw[keys.ACTION].float(), batch[keys.ACTION].float().cpu()[..., :dim]
-        real = (~raw[keys.ACTION_IS_PAD]).float()[..., None].expand_as(gt)
-        err = [
-            ((pred - gt) ** 2) * real,
-            (pred - gt).abs() * real,
-            ((pred_norm - gt_norm) ** 2) * real,
-            (pred_norm - gt_norm).abs() * real,
-        ]
+        pred, gt, err, real, is_pad = _predict(built, vision, items, frames, grids, sampling_seed + b)
         for k, e in enumerate(err):
             sums[k] += e.sum().item()
         count += real.sum().item()
@@ -74,23 +55,56 @@ def evaluate(
             acc[0] += err[0][j].sum().item()
             acc[1] += err[1][j].sum().item()
             acc[2] += real[j].sum().item()
-            predictions.append(
-                {
-                    "window": i,
-                    keys.EPISODE_INDEX: ep,
-                    keys.FRAME_INDEX: int(frames[j]),
-                    "pred": pred[j].tolist(),
-                    "gt": gt[j].tolist(),
-                    "is_pad": raw[keys.ACTION_IS_PAD][j].tolist(),
-                }
-            )
-    metrics = {
+            predictions.append(_prediction(i, ep, frames[j], pred[j], gt[j], is_pad[j]))
+    return _metrics(sums, count, len(windows), per_episode), predictions
+
+
+def _predict(built, vision, items: list[dict], frames: list[int], grids, seed: int):
+    """One batch of windows through the policy under the torch RNG seeded with `seed` ->
+    (prediction and ground truth in raw units, the four error tensors masked to the real steps,
+    that mask, the padding flags); over the dataset's true action dims."""
+    raw = collate(items)
+    batch = built.preprocessor(dict(raw))  # a copy: the processors may replace entries, and raw units are needed below
+    obs = {k: v for k, v in batch.items() if k != keys.ACTION}
+    cached = vision.precomputed(grids.per_camera(frames)) if grids is not None else contextlib.nullcontext()
+    built.policy.reset()
+    torch.manual_seed(seed)
+    with torch.no_grad(), cached, built.autocast():
+        pred_norm = built.policy.predict_action_chunk(obs).float()
+    dim = raw[keys.ACTION].shape[-1]
+    pred_norm = pred_norm[..., :dim].cpu()
+    pred = built.postprocessor(pred_norm.clone()).float().cpu()[..., :dim]
+    gt, gt_norm = raw[keys.ACTION].float(), batch[keys.ACTION].float().cpu()[..., :dim]
+    real = (~raw[keys.ACTION_IS_PAD]).float()[..., None].expand_as(gt)
+    err = [
+        ((pred - gt) ** 2) * real,
+        (pred - gt).abs() * real,
+        ((pred_norm - gt_norm) ** 2) * real,
+        (pred_norm - gt_norm).abs() * real,
+    ]
+    return pred, gt, err, real, raw[keys.ACTION_IS_PAD]
+
+
+def _prediction(window: int, episode: int, frame: int, pred, gt, is_pad) -> dict:
+    """The record of one window's prediction (the evaluate stage logs them in run.mcap)."""
+    return {
+        "window": window,
+        keys.EPISODE_INDEX: episode,
+        keys.FRAME_INDEX: int(frame),
+        "pred": pred.tolist(),
+        "gt": gt.tolist(),
+        "is_pad": is_pad.tolist(),
+    }
+
+
+def _metrics(sums, count: float, n_windows: int, per_episode: dict[int, list[float]]) -> dict:
+    """The cell's metrics from the error sums, and the per-episode sums the paired bootstrap reads."""
+    return {
         "val_mse": sums[0] / count,
         "val_l1": sums[1] / count,
         "val_mse_norm": sums[2] / count,
         "val_l1_norm": sums[3] / count,
-        "n_windows": len(windows),
+        "n_windows": n_windows,
         "n_values": int(count),
         "per_episode": {str(k): {"sse": v[0], "sae": v[1], "n": v[2]} for k, v in sorted(per_episode.items())},
     }
-    return metrics, predictions

@@ -10,7 +10,7 @@ Beside the autocast, each backbone's frozen weights are held in a compute dtype 
 on CUDA the profile's `backbones.<name>.cuda_dtype` (a frozen constant, freeze.yaml `cuda_dtype`),
 on any other device what the device's precision says (bf16 -> bf16, fp32 or fp16 -> fp32: on CPU
 the weights follow the autocast, so an fp32 CPU run is fp32 throughout and bitwise reproducible).
-The cast happens once, when the checkpoint is loaded (backbones.base.load_base_file).
+The cast happens once, when the checkpoint is loaded (backbones.loading.load_base_file).
 """
 
 from __future__ import annotations
@@ -22,11 +22,12 @@ import torch
 PRECISIONS = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}
 
 
-def resolve(setting: str | dict, device: str) -> str:
-    """`train.precision` for `device` ("cuda" / "cpu"); raises ValueError naming what is wrong."""
-    value = setting.get(device) if isinstance(setting, dict) else setting
+def resolve(setting, device: str) -> str:
+    """`train.precision` (one name, or the schema's per-device `Precision`) for `device` ("cuda" /
+    "cpu"); raises ValueError naming what is wrong."""
+    value = setting if isinstance(setting, str) else getattr(setting, device, None)
     if value is None:
-        raise ValueError(f"no precision for device '{device}' (it names {sorted(setting)})")
+        raise ValueError(f"no precision for device '{device}'")
     if value not in PRECISIONS:
         raise ValueError(f"{value!r} is not one of {sorted(PRECISIONS)}")
     return value
@@ -43,7 +44,7 @@ def grad_scaler(device: str, precision: str) -> torch.amp.GradScaler:
     return torch.amp.GradScaler(device, enabled=precision == "fp16")
 
 
-def compute_dtype(cuda_dtype: str, setting: str | dict, device: str) -> str:
+def compute_dtype(cuda_dtype: str, setting, device: str) -> str:
     """The dtype ("fp32" / "bf16") a backbone's frozen weights are held in on `device` (see the module
     docstring). A bf16 layout on CUDA needs bf16 autocast there: the fp32 trainable modules beside
     the bf16 frozen ones (SmolVLA's native connector reads the bf16 tower) meet in autocast's matmuls.

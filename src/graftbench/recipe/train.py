@@ -27,6 +27,7 @@ import os
 import shutil
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -34,6 +35,10 @@ import torch
 from ..engine.stamp import peak_rss_mb
 from .cell import collate
 from .precision import autocast, grad_scaler
+
+if TYPE_CHECKING:
+    from ..profile_schema import Batch, Pretrain, Train
+    from ..records import Cell
 
 
 def batch_indices(seed: int, n_windows: int, step: int, batch: int) -> np.ndarray:
@@ -64,10 +69,10 @@ def _synchronize(device: str) -> None:
         torch.cuda.synchronize()
 
 
-def cell_steps(train_cfg: dict, protocol: str) -> int:
+def cell_steps(train: Train, protocol: str) -> int:
     """The step budget of a `protocol` cell: `train.steps`, unless `train.steps_by_protocol` gives it
     its own (a declared deviation of the smoke profile: its P2 cells)."""
-    return (train_cfg.get("steps_by_protocol") or {}).get(protocol, train_cfg["steps"])
+    return train.steps_by_protocol.get(protocol, train.steps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,31 +88,31 @@ class Recipe:
     checkpoint_every: int | None = None  # None: no checkpoints
 
     @classmethod
-    def for_cell(cls, train_cfg: dict, batch_cfg: dict, seed: int, precision: str, protocol: str) -> Recipe:
+    def for_cell(cls, train: Train, batch: Batch, cell: Cell, precision: str) -> Recipe:
         """A matrix cell: the profile's `train` block and its backbone's `batch`."""
-        opt = train_cfg["optimizer"]
+        opt = train.optimizer
         return cls(
-            steps=cell_steps(train_cfg, protocol),
-            lr=opt["lr"],
-            weight_decay=opt["weight_decay"],
-            betas=tuple(opt["betas"]),
-            micro=batch_cfg["micro"],
-            accumulation=batch_cfg["accumulation"],
-            seed=seed,
+            steps=cell_steps(train, cell.protocol),
+            lr=opt.lr,
+            weight_decay=opt.weight_decay,
+            betas=tuple(opt.betas),
+            micro=batch.micro,
+            accumulation=batch.accumulation,
+            seed=cell.seed,
             precision=precision,
-            checkpoint_every=train_cfg["checkpoint_every"],
+            checkpoint_every=train.checkpoint_every,
         )
 
     @classmethod
-    def for_base(cls, pretrain: dict) -> Recipe:
+    def for_base(cls, pretrain: Pretrain) -> Recipe:
         """A tiny base policy trained natively (`backbones.<name>.pretrain`), in fp32."""
         return cls(
-            steps=pretrain["steps"],
-            lr=pretrain["lr"],
-            weight_decay=pretrain.get("weight_decay", 0.0),
-            micro=pretrain["batch"],
-            seed=pretrain["seed"],
-            checkpoint_every=pretrain.get("checkpoint_every"),
+            steps=pretrain.steps,
+            lr=pretrain.lr,
+            weight_decay=pretrain.weight_decay,
+            micro=pretrain.batch,
+            seed=pretrain.seed,
+            checkpoint_every=pretrain.checkpoint_every,
         )
 
 

@@ -25,8 +25,13 @@ gap and seed spread with the profile's seeds, and the seeds per encoder that wou
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from . import bootstrap, power, tables
 from .ranks import exact_test, kendall, spearman
+
+if TYPE_CHECKING:
+    from ..profile_schema import Bootstrap, Calibration
 
 
 def pairs(tiers: list[list[str]]) -> list[tuple[str, str, str]]:
@@ -47,18 +52,14 @@ def planted_ranks(tiers: list[list[str]]) -> dict[str, float]:
     return ranks
 
 
-CLOSE_FRACTION = 0.25  # profile_schema.Calibration's default
-
-
-def check(rows: list[dict], config: dict, boot_cfg: dict) -> dict:
-    """`config`: the profile's `stats.calibration` ({planted, close_fraction}); `boot_cfg`: its
-    `stats.bootstrap`. -> {"cells": {"backbone/suite": ...}, "transfer": {suite: ...},
-    "recovered": n, "checked": n}."""
-    planted, close_fraction = config["planted"], config.get("close_fraction", CLOSE_FRACTION)
+def check(rows: list[dict], config: Calibration, boot: Bootstrap) -> dict:
+    """`config`: the profile's `stats.calibration`; `boot`: its `stats.bootstrap`.
+    -> {"cells": {"backbone/suite": ...}, "transfer": {suite: ...}, "recovered": n, "checked": n}."""
+    planted, close_fraction = config.planted, config.close_fraction
     rows = [r for r in rows if r["protocol"] == "P1"]
     summary = tables.cell_summary(rows)
     every_pair = sorted({(a, b) for tiers in planted.values() for a, b, _ in pairs(tiers)})
-    intervals = bootstrap.paired_cell_intervals(rows, boot_cfg["resamples"], boot_cfg["seed"], every_pair)
+    intervals = bootstrap.paired_cell_intervals(rows, boot.resamples, boot.seed, every_pair)
     cells = {}
     for backbone, suite in sorted({(r["backbone"], r["suite"]) for r in rows}):
         if suite not in planted:
@@ -102,49 +103,11 @@ def _cell(rows, summary, backbone, suite, tiers, close_fraction, boot) -> dict:
     x, y = [ranks[e] for e in encoders], [means[e] for e in encoders]
     out_pairs, why = [], []
     for a, b, kind in pairs(tiers):
-        gap = means[b] - means[a]  # planted apart: > 0
-        entry = {"a": a, "b": b, "kind": kind, "gap": gap, "relative": gap / means[a] if means[a] else None}
         if kind == "close":
-            entry["holds"] = abs(gap) <= close_fraction * span
-            if not entry["holds"]:
-                why.append(f"{a} and {b} not close: |gap| {abs(gap):.4f} > {close_fraction:g} x span {span:.4f}")
+            entry, failed = _close_pair(a, b, means, span, close_fraction)
         else:
-            d = tables.directional(rows, a, b)[(backbone, suite)]
-            ci = boot.get("differences", {}).get(f"{a}-{b}")  # a - b: planted < 0
-            entry.update(
-                seeds=len(d["seeds"]),
-                a_lower_seeds=d[f"{a}_lower"],
-                interval=[ci["lo"], ci["hi"]] if ci else None,
-            )
-            consistent = d[f"{a}_lower"] == len(d["seeds"]) and d["seeds"]
-            clear = ci is not None and ci["hi"] < 0
-            entry["holds"] = bool(consistent and clear and gap > 0)
-            if cell[a]["std"] is not None and cell[b]["std"] is not None:
-                entry["pooled_std"], entry["seeds_needed"] = tables.seeds_for_gap(gap, cell[a]["std"], cell[b]["std"])
-                entry.update(_pair_power(entry, cell[a], cell[b]))
-            if not entry["holds"]:
-                reasons = []
-                if gap <= 0:
-                    reasons.append(f"{b} scores lower ({means[b]:.4f} vs {means[a]:.4f})")
-                if not consistent:
-                    reasons.append(f"{a} lower on {d[f'{a}_lower']} of {len(d['seeds'])} seeds")
-                if not clear and ci:
-                    reasons.append(
-                        f"bootstrap interval of {a} - {b} [{ci['lo']:+.4f}, {ci['hi']:+.4f}] reaches 0 "
-                        f"(over the {boot.get('episodes', '?')} validation episodes, which every seed shares)"
-                    )
-                if consistent and gap > 0:
-                    # the seeds agree: the power of the seed test below would be beside the point
-                    reasons.append(f"every seed has {a} lower: the validation episodes, not the seeds, limit this pair")
-                elif entry.get("power") is not None:
-                    reasons.append(
-                        f"at a relative gap of {100 * entry['relative']:.1f}% and seed spread "
-                        f"{100 * entry['relative_std']:.1f}% the pair test has power {entry['power']:.2f} "
-                        f"with {len(d['seeds'])} seeds; {entry['seeds_for_80']} would give 0.8"
-                    )
-                elif entry.get("seeds_needed"):
-                    reasons.append(f"about {entry['seeds_needed']} seeds per encoder would separate this gap")
-                why.append(f"{a} < {b} not recovered: " + "; ".join(reasons))
+            entry, failed = _apart_pair(a, b, cell, tables.directional(rows, a, b)[(backbone, suite)], boot)
+        why += [failed] * bool(failed)
         out_pairs.append(entry)
     top1 = min(means, key=means.get)
     return {
@@ -165,6 +128,73 @@ def _cell(rows, summary, backbone, suite, tiers, close_fraction, boot) -> dict:
         "recovered": not why,
         "why": why,
     }
+
+
+def _pair_entry(a: str, b: str, kind: str, means: dict) -> dict:
+    gap = means[b] - means[a]  # planted apart: > 0
+    return {"a": a, "b": b, "kind": kind, "gap": gap, "relative": gap / means[a] if means[a] else None}
+
+
+def _close_pair(a: str, b: str, means: dict, span: float, close_fraction: float) -> tuple[dict, str]:
+    """Two members of one tier: close when their seed means lie within `close_fraction` of the
+    cell's span -> (the pair's entry, why it fails or "")."""
+    entry = _pair_entry(a, b, "close", means)
+    gap = entry["gap"]
+    entry["holds"] = abs(gap) <= close_fraction * span
+    if entry["holds"]:
+        return entry, ""
+    return entry, f"{a} and {b} not close: |gap| {abs(gap):.4f} > {close_fraction:g} x span {span:.4f}"
+
+
+def _apart_pair(a: str, b: str, cell: dict, d: dict, boot: dict) -> tuple[dict, str]:
+    """`a` planted a tier above `b`: lower on every seed (`d`: tables.directional of the cell) and
+    the bootstrap interval of a - b below zero -> (the pair's entry with its power, why it fails or "")."""
+    means = {e: c["mean"] for e, c in cell.items()}
+    entry = _pair_entry(a, b, "apart", means)
+    gap = entry["gap"]
+    ci = boot.get("differences", {}).get(f"{a}-{b}")  # a - b: planted < 0
+    entry.update(
+        seeds=len(d["seeds"]),
+        a_lower_seeds=d[f"{a}_lower"],
+        interval=[ci["lo"], ci["hi"]] if ci else None,
+    )
+    consistent = d[f"{a}_lower"] == len(d["seeds"]) and d["seeds"]
+    clear = ci is not None and ci["hi"] < 0
+    entry["holds"] = bool(consistent and clear and gap > 0)
+    if cell[a]["std"] is not None and cell[b]["std"] is not None:
+        entry["pooled_std"], entry["seeds_needed"] = tables.seeds_for_gap(gap, cell[a]["std"], cell[b]["std"])
+        entry.update(_pair_power(entry, cell[a], cell[b]))
+    if entry["holds"]:
+        return entry, ""
+    reasons = _apart_reasons(entry, means, d, ci, bool(consistent), clear, boot)
+    return entry, f"{a} < {b} not recovered: " + "; ".join(reasons)
+
+
+def _apart_reasons(entry: dict, means: dict, d: dict, ci: dict | None, consistent: bool, clear: bool, boot: dict):
+    """Why an apart pair does not hold, in numbers: direction, seeds, interval, and what would separate it."""
+    a, b, gap = entry["a"], entry["b"], entry["gap"]
+    reasons = []
+    if gap <= 0:
+        reasons.append(f"{b} scores lower ({means[b]:.4f} vs {means[a]:.4f})")
+    if not consistent:
+        reasons.append(f"{a} lower on {d[f'{a}_lower']} of {len(d['seeds'])} seeds")
+    if not clear and ci:
+        reasons.append(
+            f"bootstrap interval of {a} - {b} [{ci['lo']:+.4f}, {ci['hi']:+.4f}] reaches 0 "
+            f"(over the {boot.get('episodes', '?')} validation episodes, which every seed shares)"
+        )
+    if consistent and gap > 0:
+        # the seeds agree: the power of the seed test below would be beside the point
+        reasons.append(f"every seed has {a} lower: the validation episodes, not the seeds, limit this pair")
+    elif entry.get("power") is not None:
+        reasons.append(
+            f"at a relative gap of {100 * entry['relative']:.1f}% and seed spread "
+            f"{100 * entry['relative_std']:.1f}% the pair test has power {entry['power']:.2f} "
+            f"with {len(d['seeds'])} seeds; {entry['seeds_for_80']} would give 0.8"
+        )
+    elif entry.get("seeds_needed"):
+        reasons.append(f"about {entry['seeds_needed']} seeds per encoder would separate this gap")
+    return reasons
 
 
 def _pair_power(entry: dict, ca: dict, cb: dict) -> dict:
@@ -204,10 +234,10 @@ def _per_seed(cell: dict, encoders: list[str], ranks: dict, tiers: list[list[str
     return out
 
 
-def verify_rows(rows: list[dict], config: dict, boot_cfg: dict, where: str) -> list[dict]:
+def verify_rows(rows: list[dict], config: Calibration, boot: Bootstrap, where: str) -> list[dict]:
     """`graftbench verify --profile`'s rows for a planted order: one per backbone and suite,
     failing where `rows` (the results log at `where`) do not recover it, with why in numbers."""
-    cal = check(rows, config, boot_cfg)
+    cal = check(rows, config, boot)
     out = []
     for key, c in cal["cells"].items():
         planted = cal["planted"][key.split("/")[1]]

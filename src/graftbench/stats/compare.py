@@ -15,10 +15,15 @@ synthetic, so its numbers are not the paper's. The caller says so (`caveat`, fro
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import released as rel
 from .tables import cell_summary, p1_means
+
+if TYPE_CHECKING:
+    from ..profile_schema import Backbone, Encoder
 
 BAND = 2.0  # released standard deviations
 
@@ -32,14 +37,14 @@ def released_cells(values: dict[str, str]) -> dict[tuple, dict]:
     return out
 
 
-def random_weights(encoders: dict, backbones: dict) -> bool:
+def random_weights(encoders: Mapping[str, Encoder], backbones: Mapping[str, Backbone]) -> bool:
     """From a profile's `encoders` and `backbones`: does any candidate encoder lack pretrained
     weights, or is any backbone a locally generated (random-weight) variant?"""
     from ..backbones import is_local_variant
     from ..registry_schema import NATIVE
 
-    return any(not cfg.get("pretrained") for name, cfg in encoders.items() if name != NATIVE) or any(
-        is_local_variant(name, cfg.get("variant")) for name, cfg in backbones.items()
+    return any(not cfg.pretrained for name, cfg in encoders.items() if name != NATIVE) or any(
+        is_local_variant(name, cfg.variant) for name, cfg in backbones.items()
     )
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..engine import matrix as mx
-from ..engine.config import Freeze
+from ..engine.freeze import Freeze
 
 
 def registered_cells(freeze_data: dict) -> list[dict]:

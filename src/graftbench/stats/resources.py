@@ -58,7 +58,7 @@ def _t(iso: str) -> float:
 
 def table(summary: dict) -> str:
     """LaTeX: one row per stage and the study total."""
-    from .latex import _esc
+    from .latex import esc
 
     lines = [
         r"\begin{table}[h]\centering\small",
@@ -68,7 +68,7 @@ def table(summary: dict) -> str:
         r"\midrule",
     ]
     for name, t in summary["stages"].items():
-        lines.append(f"{_esc(name)} & {t['nodes']} & {t['wall_s']:.0f} & {t['cpu_s']:.0f} & {t['peak_rss_mb']:.0f}\\\\")
+        lines.append(f"{esc(name)} & {t['nodes']} & {t['wall_s']:.0f} & {t['cpu_s']:.0f} & {t['peak_rss_mb']:.0f}\\\\")
     t = summary["total"]
     lines += [
         r"\midrule",

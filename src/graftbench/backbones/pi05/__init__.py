@@ -8,8 +8,9 @@ import json
 import re
 from pathlib import Path
 
-from ..base import Built, GraftSpec, construct
+from ..base import Built, GraftSpec
 from ..features import Features, norm_stats_tensors
+from ..loading import construct
 from .modeling import ADAPTER, LEROBOT_DTYPE, GraftedPI05Policy
 from .tiny_patches import is_tiny, tiny_pi05
 

@@ -14,7 +14,8 @@ import torch
 from lerobot.policies.pi05 import PI05Policy
 from torch import nn
 
-from ..base import Adapter, GraftedPolicyMixin, base_construction
+from ..base import Adapter, GraftedPolicyMixin
+from ..loading import base_construction
 from .tiny_patches import is_tiny, tiny_pi05
 
 
@@ -83,7 +84,7 @@ class GraftedPI05Policy(GraftedPolicyMixin, PI05Policy):
     def __init__(self, config, graft=None, compute_dtype: str | None = None, empty_base: bool = False, **kwargs):
         """`compute_dtype` (fp32 / bf16; None: the config's own `dtype`) sets PI05Config.dtype, so
         lerobot lays the weights out itself; `empty_base`: the base on the meta device, for a
-        checkpoint to fill (base.base_construction)."""
+        checkpoint to fill (loading.base_construction)."""
         if compute_dtype is not None:
             config.dtype = LEROBOT_DTYPE[compute_dtype]
         with base_construction(config, empty_base):

@@ -5,8 +5,9 @@ from __future__ import annotations
 import contextlib
 import io
 
-from ..base import Built, GraftSpec, construct
+from ..base import Built, GraftSpec
 from ..features import Features, norm_stats_tensors
+from ..loading import construct
 from .configuration import RELEASED, VARIANTS, native_resolution, vlm_dir
 from .modeling import ADAPTER, GraftedSmolVLAPolicy
 

@@ -11,7 +11,8 @@ import torch
 from lerobot.policies.smolvla import SmolVLAPolicy
 from torch import nn
 
-from ..base import Adapter, GraftedPolicyMixin, base_construction
+from ..base import Adapter, GraftedPolicyMixin
+from ..loading import base_construction
 
 
 def _native_tokens(owner: nn.Module, image: torch.Tensor) -> torch.Tensor:
@@ -64,7 +65,7 @@ class GraftedSmolVLAPolicy(GraftedPolicyMixin, SmolVLAPolicy):
     def __init__(self, config, graft=None, compute_dtype: str | None = None, empty_base: bool = False, **kwargs):
         """`compute_dtype` (fp32 / bf16; None: as lerobot builds it without the VLM's weights, fp32):
         the frozen weights' layout (`hold_in`), applied before the graft so the graft keeps its own;
-        `empty_base`: the base on the meta device, for a checkpoint to fill (base.base_construction)."""
+        `empty_base`: the base on the meta device, for a checkpoint to fill (loading.base_construction)."""
         with base_construction(config, empty_base):
             SmolVLAPolicy.__init__(self, config, **kwargs)
         if compute_dtype is not None:
