@@ -22,26 +22,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import shutil
 import sys
 import tempfile
 from pathlib import Path
 
 from .engine import schedule
+from .engine.stamp import cpu_model
 
 MANIFEST = "manifest.json"
 COMPARED = ("file", "size", "sha256", "recipe", "training_data")  # what bit for bit means here
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def shipped_path(ws) -> str:
@@ -124,7 +114,7 @@ def manifest_of(ws, relative: str, folder: Path) -> dict:
         "made_from": {"commit": git["commit"], "dirty": git["dirty"]},
         "threads": ws.profile.get("train.threads"),
         "torch": torch.__version__,
-        "cpu": _cpu(),
+        "cpu": cpu_model(),
         "bases": dict(sorted(bases.items())),
     }
 

@@ -29,6 +29,8 @@ import socket
 import time
 from pathlib import Path
 
+from .stamp import cpu_model
+
 KINDS = ("matmul", "matmul_bf16", "conv", "copy", "python")
 UNITS = {"matmul": "GFLOP/s", "matmul_bf16": "GFLOP/s", "conv": "GFLOP/s", "copy": "GB/s", "python": "Mop/s"}
 PROBE_VERSION = 2  # a change of what the probe measures re-probes every machine
@@ -105,7 +107,7 @@ def machine_digest() -> str:
 
     facts = {
         "host": socket.gethostname(),
-        "cpu": _cpu_model(),
+        "cpu": cpu_model(),
         "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "python": platform.python_version(),
         "torch": version("torch"),
@@ -113,16 +115,6 @@ def machine_digest() -> str:
         "probe": PROBE_VERSION,
     }
     return hashlib.sha256(json.dumps(facts, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 _CACHE: dict[str, Speed] = {}
