@@ -129,7 +129,7 @@ def _manifest(ws: Workspace, node: Node, entry: PlanEntry, ctx: StageContext, ex
     return Manifest(
         key=entry.key,
         stage=node.stage.name,
-        cell=node.cell,
+        cell=node.axes,  # the mapping: a manifest is JSON
         cell_id=node.cell_id,
         profile=ws.profile.name,
         profile_path=str(profile_path),
