@@ -5,7 +5,7 @@
   RunReport   what a run did with each node (ran, reused, failed, ...)
   load_object a pipeline.yaml `module:name` reference (an estimate, a preflight, a schema)
 
-The cell of a matrix node is the pipeline's `cell_schema` model when pipeline.yaml names one (the
+The cell of a matrix node is the model pipeline.yaml's `cells:` names for its matrix (the
 study's axes, typed: `node.cell.encoder`), else a plain mapping (toy pipelines). `cell_data`
 gives the mapping either way: what cache keys, cell ids and `--only` read.
 """
@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 @dataclasses.dataclass
 class Node:
     stage: StageSpec
-    cell: Any = None  # the cell model (pipeline.yaml cell_schema), a mapping without one, or None
+    cell: Any = None  # the cell model (pipeline.yaml `cells:`), a mapping without one, or None
     cell_id: str | None = None
     exploratory: bool = False
     # the cell as {axis: value} (None for a plain stage): what the engine matches, keys and names

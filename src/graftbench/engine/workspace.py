@@ -229,7 +229,7 @@ class Workspace:
         return out
 
     def config_slice(self, node: Node) -> ConfigSlice:
-        """The typed slice of the profile the node declares (what its stage and estimate read)."""
+        """The slice of the profile the node declares (an estimate reads it when there is no schema)."""
         return config_slice(self.profile.typed, self.resolved_params(node), node.stage.name)
 
     def uses(self, node: Node) -> dict:
