@@ -14,18 +14,26 @@ graftbench.engine.progress.Progress on a hand-moved clock, and compares the time
 finished node with the time the run really had left. Nothing runs: a change to the estimates or
 the line can be judged on recorded runs of two machine speeds in seconds.
 
+Each recording says what its machine did (`machine`: `steady`, one speed throughout -- nothing
+else ran, or a CPU quota or taskset slowed it uniformly -- or `loaded`, other jobs came and went),
+and may list `variants`: replays whose first guesses are wrong on purpose (the probe's rates
+scaled, or a quota hidden), which the line must correct from the nodes alone; a variant's
+machine is printed with a `*`.
+
 Printed per recording: the line's error at the first line past 10%, 25% and 50% of the estimated
 work, the largest error over every line past 10% while at least 10% of the run was left (as
 bench/smoke_matrix.py scores a live run: a 5 s tail cannot be 15% right), whether the truth was
 inside the range the line showed while it showed one, and its first line. Ends with one line
-`RESULT key=value ...`: the worst error at 10% over the recordings, the worst after 10%, and each
-recording's error at 10%.
+`RESULT key=value ...`: the worst error at 10% over every replay and the worst after 10%; the same
+two over the steady recordings as they ran (`steady_*`: the issue's target); the worst at 10% over
+the variants; and each replay's error at 10%.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from datetime import datetime
@@ -38,6 +46,10 @@ sys.path.insert(0, str(ROOT))
 from smoke_matrix import ETA_FLOOR, ETA_FROM  # noqa: E402
 
 MARKS = (0.10, 0.25, 0.50)
+# what the machine did during a recording: `steady`, one speed throughout (nothing else ran; a CPU
+# quota or taskset slows it uniformly), the case the issue's target is set for; `loaded`, other
+# jobs came and went beside it, which no line that learns from finished nodes foresees
+MACHINES = ("steady", "loaded")
 
 
 def workspace(profile: str):
@@ -64,13 +76,18 @@ def first_estimates(ws, speed, labels: set[str]) -> dict[str, float]:
     return out
 
 
-def replay(run: dict, verbose: bool = False) -> dict:
+def replay(run: dict, verbose: bool = False, variant: dict | None = None) -> dict:
+    """The line's errors over one recording; a `variant` ({"name", "why", and "cores" or "rates"})
+    replaces the probe's usable cores, or multiplies its rates, before the first guesses."""
     from graftbench.engine.progress import Discard, Progress
     from graftbench.engine.speed import Speed
 
     ws = workspace(run["profile"])
     probe = run["probe"]
-    speed = Speed(probe["rates"], probe.get("host", ""), probe.get("measured", ""), probe.get("cores", 1))
+    variant = variant or {}
+    cores = float(variant.get("cores", probe.get("cores", 1)))
+    rates = {kind: rate * variant.get("rates", 1.0) for kind, rate in probe["rates"].items()}
+    speed = Speed(rates, probe.get("host", ""), probe.get("measured", ""), cores)
     nodes = run["nodes"]
     labels = {n["label"] for n in nodes}
     estimates = first_estimates(ws, speed, labels)
@@ -123,11 +140,14 @@ def replay(run: dict, verbose: bool = False) -> dict:
         "first_err": err(first[2], first[3]),
         "estimated_s": sum(estimates.values()),
         "wall_s": wall,
+        "cores": cores,
+        "probe_matmul": rates["matmul"],
+        "machine": run.get("machine", "loaded") + ("*" if variant else ""),
         "lines": len(lines),
     }
 
 
-def record(store: Path, profile: str, probe: Path, note: str, workers: int) -> dict:
+def record(store: Path, profile: str, probe: Path, note: str, workers: int, machine: str) -> dict:
     """A finished run of `store` as a recording: each node's start and end, relative to the first start."""
     nodes = []
     for path in sorted((store / "objects").glob("*/manifest.json")):
@@ -142,6 +162,7 @@ def record(store: Path, profile: str, probe: Path, note: str, workers: int) -> d
                 "started": datetime.fromisoformat(ex["started"]).timestamp(),
                 "ended": datetime.fromisoformat(ex["ended"]).timestamp(),
                 "wall_s": ex["wall_s"],
+                "cpu_s": ex.get("cpu_s"),  # the node's own CPU time: wall over it is the machine's load
             }
         )
     t0 = min(n["started"] for n in nodes)
@@ -155,10 +176,26 @@ def record(store: Path, profile: str, probe: Path, note: str, workers: int) -> d
     return {
         "profile": profile,
         "workers": workers,
+        "machine": machine,
         "probe": json.loads(probe.read_text()),
+        # the cores without the run's CPU quota, if it had one (a variant may replay with them)
+        "affinity_cores": len(os.sched_getaffinity(0)),
         "note": note,
         "nodes": nodes,
     }
+
+
+def _replays(paths: list[Path]):
+    """(name, recording, variant) to replay: each recording as it ran, and once more per
+    entry of its `variants`, whose first guesses are wrong on purpose -- the probe's rates times
+    `rates` (a machine that much faster than the guesses assume, as when they were measured
+    elsewhere and nothing probed this one), or its usable cores replaced by `cores` (a CPU quota the
+    line is not told of) -- so the line must learn the machine from the nodes that finish."""
+    for path in paths:
+        run = json.loads(path.read_text())
+        yield path.stem, run, None
+        for variant in run.get("variants", ()):
+            yield f"{path.stem}-{variant['name']}", run, variant
 
 
 def main() -> None:
@@ -171,9 +208,15 @@ def main() -> None:
         )
         ap.add_argument("--workers", type=int, default=2)
         ap.add_argument("--note", default="")
+        ap.add_argument(
+            "--machine",
+            choices=MACHINES,
+            default="steady",
+            help="steady: nothing else ran (a CPU quota or taskset is steady); loaded: other jobs came and went",
+        )
         ap.add_argument("--out", required=True, type=Path)
         a = ap.parse_args(sys.argv[2:])
-        a.out.write_text(json.dumps(record(a.store, a.profile, a.probe, a.note, a.workers), indent=1) + "\n")
+        a.out.write_text(json.dumps(record(a.store, a.profile, a.probe, a.note, a.workers, a.machine), indent=1) + "\n")
         print(f"wrote {a.out}")
         return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -183,24 +226,30 @@ def main() -> None:
     paths = a.runs or sorted(RUNS.glob("*.json"))
     results = {}
     print(
-        f"{'recording':<28} {'profile':<10} {'probe':>6} {'wall':>7} {'est':>7} {'at10':>6} {'at25':>6} {'at50':>6} "
+        f"{'recording':<28} {'profile':<10} {'machine':<7} {'probe':>6} {'cores':>5} {'wall':>7} {'est':>7} {'at10':>6} {'at25':>6} {'at50':>6} "
         f"{'worst':>6} {'<=15%':>6} {'in range':>9} first"
     )
-    for path in paths:
-        run = json.loads(path.read_text())
-        r = replay(run, a.verbose)
-        results[path.stem] = r
-        pct = lambda x: "-" if x is None else f"{x:.1%}"  # noqa: E731
+    pct = lambda x: "-" if x is None else f"{x:.1%}"  # noqa: E731
+    for name, run, variant in _replays(paths):
+        r = replay(run, a.verbose, variant)
+        results[name] = r
         print(
-            f"{path.stem:<28} {run['profile']:<10} {run['probe']['rates']['matmul']:>6.0f} {r['wall_s']:>6.0f}s "
+            f"{name:<28} {run['profile']:<10} {r['machine']:<7} {r['probe_matmul']:>6.0f} {r['cores']:>5.2g} {r['wall_s']:>6.0f}s "
             f"{r['estimated_s']:>6.0f}s {pct(r['at'][0.10]):>6} {pct(r['at'][0.25]):>6} {pct(r['at'][0.50]):>6} "
             f"{pct(r['worst']):>6} {r['within_15']:>6.0%} {r['range_hits']:>4}/{r['range_lines']:<4} {pct(r['first_err'])}"
         )
-    at10 = [r["at"][0.10] for r in results.values() if r["at"][0.10] is not None]
+
+    def worst(key: str, machine: str | None = None) -> float:
+        # machine: None every replay, "steady" the steady recordings as they ran, "*" the variants
+        picked = [r for r in results.values() if machine in (None, r["machine"], r["machine"][-1:])]
+        values = [r["at"][0.10] if key == "at_10" else r["worst"] for r in picked]
+        return max((v for v in values if v is not None), default=0.0)
+
     print(
         "RESULT "
-        + f"runs={len(results)} worst_at_10={max(at10, default=0):.3f} "
-        + f"worst_after_10={max((r['worst'] for r in results.values()), default=0):.3f} "
+        + f"runs={len(results)} worst_at_10={worst('at_10'):.3f} worst_after_10={worst('after_10'):.3f} "
+        + f"steady_worst_at_10={worst('at_10', 'steady'):.3f} steady_worst_after_10={worst('after_10', 'steady'):.3f} "
+        + f"variants_worst_at_10={worst('at_10', '*'):.3f} "
         + " ".join(f"{name}_at_10={r['at'][0.10]:.3f}" for name, r in results.items() if r["at"][0.10] is not None)
     )
 

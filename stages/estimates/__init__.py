@@ -59,11 +59,15 @@ def _gb(seconds: float) -> float:
 # The share of the probe's peak that each kind of model work reaches, with the FLOPs counted above:
 VIT_EFFICIENCY = 0.8  # SigLIP-B: 0.115 s an image at 112 px (8.5 GFLOP), DINOv2-S 0.042 s (2.8 GFLOP)
 CONV_EFFICIENCY = 0.42  # FastViT-SA12 0.018 s, RepViT-M1 0.009 s an image at 112 px
-# a real-size decoder stack: more than 1 because the count above includes the padded prompt tokens
-# and a full input gradient that lerobot's frozen stack partly skips; fitted on SmolVLA at real size
-# (bench/train_step.py: 2.30 s a micro-batch of 2, one thread) and the issue's pi0.5 P1 training
-# (about 59 s a cell, 2 steps, 2 threads, on an 89 GFLOP/s machine)
+# a real-size decoder stack, per backbone: above 1 where the count above includes padded prompt
+# tokens and a full input gradient that lerobot's frozen stack partly skips. SmolVLA's fitted at
+# real size (bench/train_step.py: 2.30 s a micro-batch of 2, one thread); pi0.5's on the
+# rehearsal's P1 training (bench/eta_runs/rehearsal-idle.json: 66.5 s a cell, 2 steps at 30.2 s,
+# 2 threads, 95 GFLOP/s; the issue's run: about 59 s on an 89 GFLOP/s machine). A released
+# policy's native vision tower is a ViT: VIT_EFFICIENCY (at 1.3 the native cells ran 1.2-1.4x
+# their estimates there)
 LM_EFFICIENCY = 1.3
+LM_EFFICIENCY_OF = {"pi05": 1.05}
 BACKWARD = 1.0  # the input gradient through a frozen stack costs about its forward
 LORA_BACKWARD = 1.2  # through the encoder with its LoRA (P2: 2.2 forwards in all, smoke 26d30bc)
 # the tiny models' interpreter work (their arithmetic is counted above): with it a cached training
@@ -80,9 +84,10 @@ ENCODER_BUILD_MOP = _py(3.0)  # building a random-weight timm encoder, its impor
 # images took 0.8-1.7 s each
 RUNG_IMAGE_MOP = _py(0.0003)
 CACHED_IMAGE_MOP = _py(0.0001)
-# moving a real checkpoint into a built policy (safetensors' reads, dtype casts, lerobot's checks):
-# GB of memory traffic per GB of fp32 parameters (pi0.5 at 2 layers: 13.1 s, docs/rehearsal.md)
-LOAD_TRAFFIC = _gb(13.1) / (4 * 1.24)
+# moving a real checkpoint into a built policy (safetensors' reads of the held tensors, dtype casts,
+# lerobot's checks): GB of memory traffic per GB of fp32 parameters. pi0.5 at 2 layers: 2.3-3.3 s
+# (`backbone_load.load_s` in the rehearsal-idle run's manifests; 13.1 s before meta-device loading)
+LOAD_TRAFFIC = _gb(2.8) / (4 * 1.24)
 FETCH_FRAME_MOP = _py(0.016)  # a synthetic frame (two 128 px images) drawn and written by lerobot's writer
 # a frame decoded, resized to frames.size and written to the cache, per camera: the tour's frames
 # node used 43 s of CPU in both recorded runs (bench/eta_runs/) for 7,040 frames x 2 cameras
@@ -230,12 +235,14 @@ def _load_work(p: Policy) -> Work:
     return Work(python=NODE_MOP * 2, copy=p.params() * 4 / 1e9 * LOAD_TRAFFIC)
 
 
-def _arithmetic(gflop: float, p: Policy, cfg) -> Work:
-    """The policy's matrix products in the cell's CPU precision (train.precision: one name, or one
-    per device)."""
+def _arithmetic(gflop: float, p: Policy, cfg, backbone: str, tower: float = 0.0) -> Work:
+    """The policy's matrix products -- `gflop` of its decoder stacks and `tower` of its native
+    vision tower -- in the cell's CPU precision (train.precision: one name, or one per device)."""
     prec = cfg.train.precision
     name = prec if isinstance(prec, str) else prec.cpu
-    gflop = gflop / (LM_EFFICIENCY if p.real else VIT_EFFICIENCY)
+    gflop = (
+        gflop / (LM_EFFICIENCY_OF.get(backbone, LM_EFFICIENCY) if p.real else VIT_EFFICIENCY) + tower / VIT_EFFICIENCY
+    )
     return Work(matmul_bf16=gflop) if name in ("bf16", "fp16") else Work(matmul=gflop)
 
 
@@ -256,7 +263,7 @@ def train_s(cell, cfg) -> Work:
     # tower; native_tower's tokens pass the fixed interface, whose head trains: none either
     tower = len(cfg.data.features.cameras) * p.tower.gflop(p.tower_side) if native else 0.0
     work = _load_work(p) + Work(python=micro_batches * STEP_MOP[cell.backbone] + samples * SAMPLE_MOP)
-    work = work + _arithmetic(samples * (tower + stack * (1 + BACKWARD)), p, cfg)
+    work = work + _arithmetic(samples * stack * (1 + BACKWARD), p, cfg, cell.backbone, tower=samples * tower)
     if not native and not cacheable(cell.protocol)[0]:
         images = samples * len(cfg.data.features.cameras)
         online = encoder_work(cell.encoder, cfg.train.encoder_input, images)
@@ -275,10 +282,9 @@ def evaluate_s(cell, cfg) -> Work:
     cameras = len(cfg.data.features.cameras)
     prefix, chunk = _prefix(p, cell, cfg, native), cfg.split.chunk
     per_window = p.lm.gflop(prefix) + FLOW_STEPS * p.expert.gflop(chunk, prefix + chunk)
-    if native:
-        per_window += cameras * p.tower.gflop(p.tower_side)
+    tower = cameras * p.tower.gflop(p.tower_side) if native else 0.0
     work = _load_work(p) + Work(python=batches * EVAL_BATCH_MOP + windows * SAMPLE_MOP)
-    work = work + _arithmetic(windows * per_window, p, cfg)
+    work = work + _arithmetic(windows * per_window, p, cfg, cell.backbone, tower=windows * tower)
     if not native and not cacheable(cell.protocol)[0]:
         images = windows * cameras
         work = (

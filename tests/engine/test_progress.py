@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import io
 import json
+import math
+
+import pytest
 
 from graftbench.engine.progress import DEFAULT_S, NODE_OVERHEAD_S, OVERALL_PRIOR_SHARE, STAGE_PRIOR_NODES, Progress
 
@@ -68,10 +71,15 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
         p.finished(f"train[{i}]")
     overall, stages = p.ratios()
     prior = OVERALL_PRIOR_SHARE * 50  # a share of the informed first estimates (4 train cells, 1 evaluation)
-    assert overall == (40 + prior) / (20 + prior)
-    assert stages["train"] == (40 + STAGE_PRIOR_NODES * 10 * overall) / (20 + STAGE_PRIOR_NODES * 10)
+    # shrunk in log space: 2x on 20 s of evidence against `prior` s at 1
+    assert overall == pytest.approx(2 ** (20 / (20 + prior)))
+    stage_prior = STAGE_PRIOR_NODES * 10
+    assert stages["train"] == pytest.approx(
+        math.exp((20 * math.log(2) + stage_prior * math.log(overall)) / (20 + stage_prior))
+    )
+    assert 1 < overall < stages["train"] < 2
     # two train cells at the train ratio, the evaluation (no node of its own yet) at the overall one
-    assert p.left_s() == 20 * stages["train"] + 10 * overall + 3 * NODE_OVERHEAD_S
+    assert p.left_s() == pytest.approx(20 * stages["train"] + 10 * overall + 3 * NODE_OVERHEAD_S)
     assert p.share_done() == 50 / 80
 
 

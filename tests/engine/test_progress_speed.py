@@ -5,6 +5,7 @@ estimate functions against the typed profile (no timing: hand-moved clocks, a se
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -74,17 +75,20 @@ def _chain_run(truth_factor: float, first: dict[str, float], workers: int = 1):
     return out
 
 
-def test_a_uniformly_2_4x_slower_machine_is_learnt_by_10_percent_of_the_work():
+@pytest.mark.parametrize("factor", [2.4, 3.0, 1 / 2.4, 1 / 3.0])
+def test_a_uniformly_slower_or_faster_machine_is_learnt_by_10_percent_of_the_work(factor):
     """The issue's case: the guesses right for another machine, this one 2.4x slower throughout,
-    and no probe to say so; 30 nodes of 6 stages. After the first 10% of the work the line must be
-    within 15% (the earlier prior of 1,000 estimated seconds was 46% short there)."""
+    and no probe to say so -- and the same 2.4-3x the other way; 30 nodes of 6 stages. After the
+    first 10% of the work the line must be within 15% (the earlier prior of 1,000 estimated seconds
+    was 46% short there; a ratio shrunk toward 1 arithmetically, not in log space, was 36% long on
+    a 2.5x faster machine)."""
     first = {f"{stage}[{i}]": 10.0 + 5 * i for stage in ("a", "b", "c", "d", "e", "f") for i in range(5)}
-    lines = _chain_run(2.4, first)
+    lines = _chain_run(factor, first)
     past = [(share, said, truth) for share, said, truth, _ in lines if share >= 0.10]
     share, said, truth = past[0]
     assert abs(said - truth) / truth <= 0.15, (share, said, truth)
     # and it stays there while at least 10% of the run is left
-    end = 2.4 * sum(first.values())
+    end = factor * sum(first.values())
     assert all(abs(s - t) / t <= 0.15 for _, s, t in past if t >= 0.1 * end)
 
 
@@ -110,10 +114,78 @@ def test_the_first_line_says_which_speed_the_guesses_assume(tmp_path):
     assert out.getvalue().splitlines()[0] == "time left: first guesses at X"
 
 
-def test_more_workers_than_cores_stretch_every_estimate():
+def test_more_workers_than_cores_share_them():
     p = Progress({"a": 10.0, "b": 10.0}, workers=2, out=Discard(), clock=Clock(), basis="", cores=1)
-    assert p.stretch() == 2.0
-    assert p.left_s() == pytest.approx(20.0 + 0.5)  # both side by side, each at half a core
+    assert p.share(2) == 0.5 and p.share(1) == 1.0
+    assert p.left_s() == pytest.approx(2 * (10.0 + 0.5))  # both side by side, each at half a core
+
+
+def test_a_node_that_runs_alone_is_not_slowed_by_the_other_worker():
+    """One core, two workers: `a` (10 s) then `b` (10 s) after it. Alone, `a` runs at a whole core;
+    a static workers/cores stretch would say 40 s where the run takes 20."""
+    clock = Clock()
+    p = Progress({"a": 10.0, "b": 10.0}, workers=2, out=Discard(), clock=clock, basis="", cores=1)
+    p.follow({"a": [], "b": ["a"]})
+    assert p.left_s() == pytest.approx(20.0 + 1.0)
+    p.started(["a"])
+    clock.now = 10.0
+    p.finished("a")
+    assert p.measured["a"] == pytest.approx(10.0)  # at a whole core: the estimate was right
+    assert p.left_s() == pytest.approx(10.0 + 0.5)
+
+
+def test_measured_seconds_count_the_share_of_a_core_a_node_had():
+    """Two nodes on one core side by side for 10 s, then `b` alone for 5 s more: `a` had 5 s of a
+    core, `b` 10."""
+    clock = Clock()
+    p = Progress({"a": 5.0, "b": 10.0}, workers=2, out=Discard(), clock=clock, basis="", cores=1)
+    p.started(["a", "b"])
+    clock.now = 10.0
+    p.finished("a")
+    clock.now = 15.0
+    p.finished("b")
+    assert p.measured == pytest.approx({"a": 5.0, "b": 10.0})
+    assert p.ratios()[0] == pytest.approx(1.0)
+
+
+def _cgroup(tmp_path: Path, proc_line: str, files: dict[str, str]) -> tuple[Path, Path]:
+    root, proc = tmp_path / "cgroup", tmp_path / "proc"
+    proc.mkdir()
+    (proc / "cgroup").write_text(proc_line + "\n")
+    for name, text in files.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(text)
+    return root, proc
+
+
+@pytest.mark.parametrize(
+    "proc_line, files, cores",
+    [
+        # v2: the process's own cgroup unlimited, its parent at 0.7 of a core
+        ("0::/job/step", {"job/cpu.max": "70000 100000\n", "job/step/cpu.max": "max 100000\n"}, 0.7),
+        # v1 (cpu controller, as on this development machine): 1.5 cores
+        (
+            "1:cpu,cpuacct:/slow",
+            {"cpu,cpuacct/slow/cpu.cfs_quota_us": "150000", "cpu,cpuacct/slow/cpu.cfs_period_us": "100000"},
+            1.5,
+        ),
+        # v1 with no quota (-1): the affinity alone
+        ("1:cpu:/", {"cpu/cpu.cfs_quota_us": "-1", "cpu/cpu.cfs_period_us": "100000"}, None),
+    ],
+)
+def test_a_cgroup_cpu_quota_limits_the_usable_cores(tmp_path, proc_line, files, cores):
+    import os
+
+    affinity = float(len(os.sched_getaffinity(0)))
+    root, proc = _cgroup(tmp_path, proc_line, files)
+    assert speed.usable_cores(root, proc) == (min(affinity, cores) if cores else affinity)
+
+
+def test_a_quota_of_a_fraction_of_a_core_stretches_two_workers():
+    """0.7 of a core shared by two workers: each node runs at 0.35 of a core."""
+    p = Progress({"a": 10.0, "b": 10.0}, workers=2, out=Discard(), clock=Clock(), basis="", cores=0.7)
+    assert p.left_s() == pytest.approx(2 * 10.5 / 0.7)
+    assert Speed(REF, cores=0.7).seconds(Work(matmul=80.0).on(2)) == pytest.approx(1.0)  # no second thread
 
 
 # ---- the study's estimates against the typed profile -----------------------------------------------
@@ -204,3 +276,21 @@ def test_the_planner_divides_an_estimates_work_by_the_stores_probe(toy, monkeypa
     p.finished("square[x=1]")
     first = out.getvalue().splitlines()[0]
     assert "fp32 matmul 50 GFLOP/s" in first and "fitted at 90 GFLOP/s" in first
+
+
+def test_the_probe_times_its_repetitions_by_the_threads_cpu_clock():
+    """A quota's throttled periods and preemptions stop the thread; the probe must not read them as
+    a slower machine. Here the repetitions sleep (the thread off the CPU) as long as they work."""
+
+    def loop():
+        x = 0
+        for i in range(20_000):
+            x += i
+
+    def loop_then_wait():
+        loop()
+        time.sleep(0.002)
+
+    alone = speed._rate(loop, 1.0, 0.05)
+    waiting = speed._rate(loop_then_wait, 1.0, 0.05)
+    assert waiting > 0.7 * alone  # timed by the wall it would be about half

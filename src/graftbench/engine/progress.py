@@ -22,8 +22,11 @@ window than in the next), so the line corrects them from the nodes that have fin
   (longest path to the end first, each once its upstream nodes are done, `follow`), and a running
   node is expected to need its corrected estimate less the time it has run, and each node still to
   start `NODE_OVERHEAD_S` more;
-* more workers than cores (`taskset`, a CPU quota) share them: every estimate is stretched by
-  workers / cores;
+* more workers than cores (`taskset`, a CPU quota: engine/speed.py `usable_cores`) share them:
+  while n nodes run on c cores each gets min(1, c / n) of a core. A node's measured seconds are
+  counted at a whole core (the wall time times the share it had, moment by moment), and the
+  schedule of what is left runs each node at the share it will have: 0.8 of a core is 0.8x
+  speed for a node that runs alone and 0.4x for each of two side by side;
 * how sure: the relative spread `spread()` of the time left, from `FIRST_SPREAD` (the first
   guesses' error) shrinking as informed work finishes, plus the spread of the stage ratios seen so
   far for the work of stages that have not finished a node; while it is above `SURE_SPREAD` the line
@@ -47,11 +50,14 @@ DEFAULT_S = 30.0
 # first-estimated node
 STAGE_PRIOR_NODES = 1.0
 # ... and at ratio 1 (the estimates at the probed speed) that the overall ratio starts from, as a
-# share of the run's first-estimated work. Chosen by replaying recorded runs at two machine speeds
-# through this class (bench/eta_replay.py, docs/progress.md); the earlier 1,000 estimated seconds
-# (docs/history/measurements-log.md) learnt a uniformly 2.4x slower machine only after 58% of the
-# tour
-OVERALL_PRIOR_SHARE = 0.03
+# share of the run's first-estimated work. Chosen by replaying recorded runs through this class
+# (bench/eta_replay.py, docs/progress.md): at 1% the idle tour replayed with first guesses 2.5x
+# too long or too short (no probe to correct them, as for a GPU the CPU probe cannot see) is
+# 19% and 1% off at 10% of the work, at 3% 29% and 13%; 3% is better where the probe was right
+# and the first nodes are odd (the tour under a CPU quota: 15% at 10% against 18%). The
+# earlier 1,000 estimated seconds (docs/history/measurements-log.md) learnt a uniformly 2.4x
+# slower machine only after 58% of the tour
+OVERALL_PRIOR_SHARE = 0.01
 # the relative error of a first estimate at the probed speed before any node has finished, and the
 # spread below which the line stops showing its range
 FIRST_SPREAD = 0.3
@@ -64,6 +70,16 @@ OVERDUE_SHARE = 0.1
 # held 2 x 1,332 s, the nodes 2,542 s, the stages that leave one worker idle (frames, the report)
 # about 46 s, so 0.48 s a node for 160 nodes; it is 3-5% of a run of 10-15 s nodes
 NODE_OVERHEAD_S = 0.5
+
+
+def _shrunk(measured: float, first: float, prior: float, toward: float) -> float:
+    """The ratio measured / first, shrunk toward `toward` by `prior` first-estimated seconds of
+    pseudo-evidence, in log space: a machine 2.5x faster is learnt as fast as one 2.5x slower (shrunk
+    arithmetically, (measured + prior * toward) / (first + prior), the tour replayed with first
+    guesses 2.5x too long was 36% long at 10% of the work, 2.5x too short 7% short)."""
+    if first <= 0 or measured <= 0:
+        return toward
+    return math.exp((first * math.log(measured / first) + prior * math.log(toward)) / (first + prior))
 
 
 class Discard:
@@ -118,9 +134,12 @@ class Progress:
         self.done: set[str] = set()
         self.running: list[str] = []
         self.began: dict[str, float] = {}  # label -> when it started (this run's clock)
-        self.measured: dict[str, float] = {}  # label -> seconds it took, for finished planned nodes
+        # label -> seconds it took at a whole core (its wall time times its share of a core), for
+        # finished planned nodes; `effective` accumulates them while a node runs
+        self.measured: dict[str, float] = {}
+        self.effective: dict[str, float] = {}
         self.reads: dict[str, list[str]] | None = None  # label -> upstream labels (follow)
-        self.t0 = self.clock()
+        self.t0 = self._last = self.clock()
         if basis is None or cores is None:
             from . import speed
 
@@ -146,7 +165,7 @@ class Progress:
 
     # ---- events from the executor ----------------------------------------------------------------
     def started(self, labels: list[str]) -> None:
-        now = self.clock()
+        now = self._advance()
         self.running = [label for label in labels if label not in self.done]
         for label in self.running:
             self.began.setdefault(label, now)
@@ -154,10 +173,11 @@ class Progress:
             self._show()
 
     def finished(self, label: str, failed: bool = False) -> None:
+        self._advance()
         if label not in self.estimates and label not in self.done:
             self.total += 1  # expected to be fresh, but it ran
         if label in self.began and label in self.estimates and not failed:
-            self.measured[label] = self.clock() - self.began[label]
+            self.measured[label] = self.effective.get(label, 0.0)
         self.done.add(label)
         if label in self.running:
             self.running.remove(label)
@@ -171,38 +191,44 @@ class Progress:
             self.first.pop(label, None)
 
     # ---- the estimate ---------------------------------------------------------------------------
-    def stretch(self) -> float:
-        """More workers than cores share them: each node takes workers / cores of its estimate."""
-        return max(1.0, self.workers / self.cores) if self.cores else 1.0
+    def share(self, running: int) -> float:
+        """The share of a core each of `running` nodes side by side gets (1 with cores to spare)."""
+        return min(1.0, self.cores / running) if self.cores and running > 0 else 1.0
+
+    def _advance(self) -> float:
+        """Credit each running node with the time since the last event at its share of a core."""
+        now = self.clock()
+        if self.running and now > self._last:
+            credit = (now - self._last) * self.share(len(self.running))
+            for label in self.running:
+                self.effective[label] = self.effective.get(label, 0.0) + credit
+        self._last = max(self._last, now)
+        return now
 
     def ratios(self) -> tuple[float, dict[str, float]]:
-        """(overall ratio, {stage: ratio}) of measured to first-estimated seconds of finished nodes
-        (the first estimates stretched for shared cores)."""
-        k = self.stretch()
+        """(overall ratio, {stage: ratio}) of measured (at a whole core) to first-estimated seconds
+        of finished nodes."""
         informed = [label for label in self.measured if label not in self.guessed]
-        measured, first = sum(self.measured[x] for x in informed), k * sum(self.first[x] for x in informed)
-        prior = OVERALL_PRIOR_SHARE * k * sum(s for label, s in self.first.items() if label not in self.guessed)
-        prior = max(prior, 1e-9)
-        overall = (measured + prior) / (first + prior)
+        measured, first = sum(self.measured[x] for x in informed), sum(self.first[x] for x in informed)
+        prior = OVERALL_PRIOR_SHARE * sum(s for label, s in self.first.items() if label not in self.guessed)
+        overall = _shrunk(measured, first, prior, 1.0)
         by_stage: dict[str, list[str]] = {}
         for label in self.measured:
             by_stage.setdefault(stage_of(label), []).append(label)
         stages = {}
         for stage, labels in by_stage.items():
             measured = sum(self.measured[x] for x in labels)
-            first = k * sum(self.first[x] for x in labels)
+            first = sum(self.first[x] for x in labels)
             if all(x in self.guessed for x in labels):  # a guess has nothing to shrink toward
                 stages[stage] = measured / max(first, 1e-9)
             else:
-                prior = STAGE_PRIOR_NODES * first / len(labels)
-                stages[stage] = (measured + prior * overall) / (first + prior)
+                stages[stage] = _shrunk(measured, first, STAGE_PRIOR_NODES * first / len(labels), overall)
         return overall, stages
 
     def expected(self) -> dict[str, float]:
         """{label: corrected seconds} of every node still to compute."""
         overall, stages = self.ratios()
-        k = self.stretch()
-        return {label: k * s * stages.get(stage_of(label), overall) for label, s in self.estimates.items()}
+        return {label: s * stages.get(stage_of(label), overall) for label, s in self.estimates.items()}
 
     def spread(self) -> float:
         """The relative uncertainty of the time left: the machine's (`FIRST_SPREAD`, shrinking as
@@ -216,9 +242,8 @@ class Progress:
         overall, stages = self.ratios()
         # a machine whose speed drifts (other jobs come and go) shows it in how far its finished
         # nodes stray from their stage's ratio; that drift goes on, however much has finished
-        k = self.stretch()
         strays = [
-            (self.first[x], math.log(self.measured[x] / (k * self.first[x] * stages[stage_of(x)])))
+            (self.first[x], math.log(self.measured[x] / (self.first[x] * stages[stage_of(x)])))
             for x in self.measured
             if x not in self.guessed and self.measured[x] > 0 and self.first[x] > 0
         ]
@@ -234,18 +259,19 @@ class Progress:
         return math.sqrt(machine**2 + (unseen * max(seen, STAGE_SPREAD / 2)) ** 2 + guessed**2)
 
     def left_s(self) -> float:
-        now = self.clock()
+        self._advance()
         need = self.expected()
         running = {}
         for label in self.running:
             if label in need:
-                ran = now - self.began.get(label, now)
+                ran = self.effective.get(label, 0.0)
                 running[label] = max(need[label] - ran, OVERDUE_SHARE * need[label])
         return self._schedule(need, running)
 
     def _schedule(self, need: dict[str, float], running: dict[str, float]) -> float:
         """Length of a list schedule of the nodes left on the workers, longest path first (without
-        `follow`, as if no node waited for another)."""
+        `follow`, as if no node waited for another), the nodes side by side sharing the cores.
+        `need` and `running` (what a running node has left) are seconds at a whole core."""
         reads = self.reads or {}
         memo: dict[str, set[str]] = {}
 
@@ -272,22 +298,23 @@ class Progress:
             return path[label]
 
         need = {label: s + (0.0 if label in running else NODE_OVERHEAD_S) for label, s in need.items()}
-        events = [(s, label) for label, s in running.items()]
-        heapq.heapify(events)
+        active = dict(running)  # label -> seconds at a whole core it has left
         waiting = {label: set(ups) for label, ups in deps.items() if label not in running}
         ready = [(-longest(label), label) for label, ups in waiting.items() if not ups]
         heapq.heapify(ready)
-        free, now = max(0, self.workers - len(running)), 0.0
+        now = 0.0
         while True:
-            while free > 0 and ready:
+            while len(active) < self.workers and ready:
                 _, label = heapq.heappop(ready)
                 waiting.pop(label, None)
-                heapq.heappush(events, (now + need[label], label))
-                free -= 1
-            if not events:
+                active[label] = need[label]
+            if not active:
                 return now
-            now, label = heapq.heappop(events)
-            free += 1
+            label = min(active, key=active.__getitem__)
+            step = active.pop(label)
+            now += step / self.share(len(active) + 1)
+            for other in active:
+                active[other] -= step
             for child in below.get(label, ()):
                 ups = waiting.get(child)
                 if ups is not None and label in ups:

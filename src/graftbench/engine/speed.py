@@ -8,11 +8,13 @@ download). `Speed.seconds(work)` divides each kind by what this machine was meas
 
 The probe (`probe()`) measures each kind for under half a second on one thread: a 512x512 fp32 matrix
 product, a bf16 one, a 3x3 convolution of 64 channels at 56x56, a 64 MB tensor copy, a Python
-loop of dict and list operations. Each is the fastest of short repetitions: the machine's own
-speed. A shared machine's load is not the machine (a probe cached while other jobs ran would slow
+loop of dict and list operations. Each is the fastest of short repetitions, timed by the thread's
+CPU clock: the machine's own speed, which a CPU quota's throttling does not slow (the quota is
+`usable_cores`, which the progress line shares among the workers). A shared machine's load is not the machine (a probe cached while other jobs ran would slow
 every later estimate); the progress line learns it from the nodes that finish. It is cached per
 machine in the store (`<store>/machine/probe-<digest>.json`, the digest of the host name, the CPU
-model, the cores this process may use and the versions of Python, torch and numpy) and in the
+model, the cores this process may use (`usable_cores`: its CPU affinity, and a CPU quota of its
+cgroup) and the versions of Python, torch and numpy) and in the
 user's cache folder (~/.cache/graftbench), so `graftbench run` probes a machine once;
 `refresh=True` probes again. Nothing here knows the study: which kinds a node does,
 and how much, is the estimate function's business (stages/estimates.py).
@@ -33,7 +35,7 @@ from .stamp import cpu_model
 
 KINDS = ("matmul", "matmul_bf16", "conv", "copy", "python")
 UNITS = {"matmul": "GFLOP/s", "matmul_bf16": "GFLOP/s", "conv": "GFLOP/s", "copy": "GB/s", "python": "Mop/s"}
-PROBE_VERSION = 2  # a change of what the probe measures re-probes every machine
+PROBE_VERSION = 3  # a change of what the probe measures re-probes every machine
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +78,7 @@ class Speed:
     rates: dict  # kind -> units per second (UNITS)
     host: str = ""
     measured: str = ""  # ISO time of the probe
-    cores: int = 1
+    cores: float = 1  # usable_cores(): fractional under a CPU quota
 
     def seconds(self, work) -> float:
         """Seconds `work` takes here: a `Work`, or a plain number of seconds (taken as given)."""
@@ -108,7 +110,7 @@ def machine_digest() -> str:
     facts = {
         "host": socket.gethostname(),
         "cpu": cpu_model(),
-        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "cores": usable_cores(),
         "python": platform.python_version(),
         "torch": version("torch"),
         "numpy": version("numpy"),
@@ -192,7 +194,7 @@ def basis() -> str | None:
         return None
     line = f"time left: first guesses at this machine's speed ({speed.describe()}"
     if speed.cores:
-        line += f", {speed.cores} core{'s' if speed.cores != 1 else ''}"
+        line += f", {_cores_text(speed.cores)}"
     line += ")"
     if _REFERENCE:
         ref = _REFERENCE[0]
@@ -227,8 +229,78 @@ def probe(seconds_per_kind: float = 0.4) -> Speed:
         {"matmul": matmul, "matmul_bf16": matmul_bf16, "conv": conv, "copy": copy, "python": python},
         socket.gethostname(),
         time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1),
+        usable_cores(),
     )
+
+
+def _cores_text(cores: float) -> str:
+    if cores != int(cores):
+        return f"{cores:.2f} cores (a CPU quota)"
+    return f"{int(cores)} core{'s' if cores != 1 else ''}"
+
+
+def usable_cores(cgroup_root: Path = Path("/sys/fs/cgroup"), proc_self: Path = Path("/proc/self")) -> float:
+    """The cores this process's work may use: its CPU affinity (`taskset`, a SLURM cpuset) and,
+    below that, the CPU quota of its cgroup or of any cgroup above it (`docker --cpus`, Kubernetes
+    limits, `systemd-run -p CPUQuota=`, SLURM with ConstrainCores): quota / period, a fraction.
+
+    The probe's short repetitions run between a quota's throttled periods, so it reads the core's
+    own speed whatever the quota; the quota is what stretches a run (workers share
+    `usable_cores`, engine/progress.py). Both cgroup versions: v2's `cpu.max` ("max 100000" or
+    "70000 100000"), v1's `cpu.cfs_quota_us` / `cpu.cfs_period_us` (-1: none)."""
+    cores = float(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    for quota in _cgroup_quotas(cgroup_root, proc_self):
+        cores = min(cores, quota)
+    return round(max(cores, 0.01), 2)
+
+
+def _cgroup_quotas(cgroup_root: Path, proc_self: Path) -> list[float]:
+    """The CPU quotas (in cores) of this process's cgroup and its ancestors, both versions."""
+    try:
+        lines = (proc_self / "cgroup").read_text().splitlines()
+    except OSError:
+        return []
+    quotas = []
+    for line in lines:
+        hierarchy, _, rest = line.partition(":")
+        controllers, _, path = rest.partition(":")
+        if hierarchy == "0" and not controllers:  # v2: mounted at the root, or at unified/ beside v1
+            mounts = [cgroup_root, cgroup_root / "unified"]
+            read = _quota_v2
+        elif "cpu" in controllers.split(","):
+            mounts = [cgroup_root / controllers, cgroup_root / "cpu"]
+            read = _quota_v1
+        else:
+            continue
+        mount = next((m for m in mounts if m.is_dir()), None)
+        if mount is None:
+            continue
+        folder = mount / path.lstrip("/")
+        while True:
+            quota = read(folder)
+            if quota is not None:
+                quotas.append(quota)
+            if folder == mount:
+                break
+            folder = folder.parent
+    return quotas
+
+
+def _quota_v2(folder: Path) -> float | None:
+    try:
+        quota, period = (folder / "cpu.max").read_text().split()
+        return None if quota == "max" else int(quota) / int(period)
+    except (OSError, ValueError):
+        return None
+
+
+def _quota_v1(folder: Path) -> float | None:
+    try:
+        quota = int((folder / "cpu.cfs_quota_us").read_text())
+        period = int((folder / "cpu.cfs_period_us").read_text())
+    except (OSError, ValueError):
+        return None
+    return quota / period if quota > 0 and period > 0 else None
 
 
 def _python_op() -> None:
@@ -243,19 +315,23 @@ def _python_op() -> None:
 
 
 def _rate(fn, units_per_call: float, seconds: float) -> float:
-    """Units per second of `fn`: the fastest of repetitions of at least 5 ms each, over `seconds`
-    (a shared machine's other work slows some repetitions, short ones less often; the machine's
-    own speed is the fastest)."""
+    """Units per second of `fn`: the fastest of repetitions of at least 5 ms each, over `seconds`,
+    each timed by this thread's CPU clock (`time.thread_time`), not the wall's. A shared machine's
+    other work slows some repetitions, short ones less often, and the machine's own speed is the
+    fastest; a CPU quota's throttled periods and the scheduler's preemptions stop the thread's
+    clock, so neither slows a reading. (The probe of tour-quota, bench/eta_runs/, timed by the wall
+    under a 0.8-core quota, read the interpreter at 27 Mop/s against 49-54 on this machine otherwise;
+    what slowed it was not found.)"""
     fn()  # warm-up (allocation, kernels chosen)
-    t = time.perf_counter()
+    t = time.thread_time()
     fn()
-    once = max(time.perf_counter() - t, 1e-6)
+    once = max(time.thread_time() - t, 1e-6)
     calls = max(1, int(0.005 / once))
     rates = []
     end = time.perf_counter() + seconds
     while time.perf_counter() < end or len(rates) < 5:
-        t = time.perf_counter()
+        t = time.thread_time()
         for _ in range(calls):
             fn()
-        rates.append(units_per_call * calls / (time.perf_counter() - t))
+        rates.append(units_per_call * calls / max(time.thread_time() - t, 1e-9))
     return max(rates)
