@@ -10,14 +10,15 @@ The probe (`probe()`) measures each kind for under half a second on one thread: 
 product, a bf16 one, a 3x3 convolution of 64 channels at 56x56, a 64 MB tensor copy, a Python
 loop of dict and list operations. Each is the fastest of short repetitions, timed by the thread's
 CPU clock: the machine's own speed, which a CPU quota's throttling does not slow (the quota is
-`usable_cores`, which the progress line shares among the workers). A shared machine's load is not the machine (a probe cached while other jobs ran would slow
-every later estimate); the progress line learns it from the nodes that finish. It is cached per
+`usable_cores`, which the progress line shares among the workers). A shared machine's load is
+not the machine (a probe cached while other jobs ran would slow every later estimate); the
+progress line learns it from the nodes that finish. It is cached per
 machine in the store (`<store>/machine/probe-<digest>.json`, the digest of the host name, the CPU
 model, the cores this process may use (`usable_cores`: its CPU affinity, and a CPU quota of its
 cgroup) and the versions of Python, torch and numpy) and in the
 user's cache folder (~/.cache/graftbench), so `graftbench run` probes a machine once;
 `refresh=True` probes again. Nothing here knows the study: which kinds a node does,
-and how much, is the estimate function's business (stages/estimates.py).
+and how much, is the estimate function's business (stages/estimates/).
 """
 
 from __future__ import annotations
