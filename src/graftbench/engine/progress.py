@@ -74,9 +74,10 @@ NODE_OVERHEAD_S = 0.5
 
 def _shrunk(measured: float, first: float, prior: float, toward: float) -> float:
     """The ratio measured / first, shrunk toward `toward` by `prior` first-estimated seconds of
-    pseudo-evidence, in log space: a machine 2.5x faster is learnt as fast as one 2.5x slower (shrunk
-    arithmetically, (measured + prior * toward) / (first + prior), the tour replayed with first
-    guesses 2.5x too long was 36% long at 10% of the work, 2.5x too short 7% short)."""
+    pseudo-evidence, in log space, so the prior pulls a ratio of 0.4 as hard as one of 2.5. Replayed
+    on the idle tour with first guesses 2.5x too long / too short, the error at 10% of the work:
+    18.8% / 0.9% at a 1% prior (arithmetically, (measured + prior * toward) / (first + prior):
+    21.6% / 2.2%), 29.1% / 13.2% at 3% (35.7% / 7.0%)."""
     if first <= 0 or measured <= 0:
         return toward
     return math.exp((first * math.log(measured / first) + prior * math.log(toward)) / (first + prior))
