@@ -289,8 +289,10 @@ def test_the_probe_times_its_repetitions_by_the_threads_cpu_clock():
 
     def loop_then_wait():
         loop()
-        time.sleep(0.002)
+        time.sleep(0.005)
 
     alone = speed._rate(loop, 1.0, 0.05)
     waiting = speed._rate(loop_then_wait, 1.0, 0.05)
-    assert waiting > 0.7 * alone  # timed by the wall it would be about half
+    # the loop takes about 2 ms here: timed by the wall, the waiting one would read about a quarter
+    # of the other; by the thread's clock it reads 0.6-0.8 of it (waking costs some CPU time)
+    assert waiting > 0.45 * alone
