@@ -58,22 +58,24 @@ def workspace(profile: str):
     return Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp(prefix="graftbench-replay-")))
 
 
-def first_estimates(ws, speed, labels: set[str]) -> dict[str, float]:
-    """{label: seconds} of the recorded nodes as a run from an empty store first guesses them: each
-    stage's estimate function (typed cell, typed profile) at the recording machine's speed."""
+def first_estimates(ws, speed, labels: set[str]) -> tuple[dict, dict, dict]:
+    """({label: seconds}, {label: cores}, {label: {key: seconds}}) of the recorded nodes as a run
+    from an empty store first guesses them: each stage's estimate function (typed cell, typed
+    profile) at the recording machine's speed, the cores each occupies (engine/speed.py
+    `Speed.demand`) and what a worker process does once for it (`Work.once`)."""
     from graftbench.engine import speed as speed_mod
     from graftbench.engine.nodes import load_object
 
-    out = {}
+    seconds, cores, once = {}, {}, {}
     for name in ws.pipeline.order():
         spec = ws.pipeline.stages[name]
         fn = load_object(spec.estimate, ws.root, f"stages.{name}.estimate") if spec.estimate else None
         for node in ws.nodes[name]:
             if node.label in labels:
-                out[node.label] = (
-                    speed_mod.first_estimate(fn, node.cell, ws.profile.typed, None, speed=speed) if fn else 30.0
-                )
-    return out
+                guess = speed_mod.first_guess(fn, node.cell, ws.profile.typed, None, speed=speed) if fn else None
+                guess = guess or speed_mod.Guess(30.0)
+                seconds[node.label], cores[node.label], once[node.label] = guess.seconds, guess.cores, guess.once
+    return seconds, cores, once
 
 
 def replay(run: dict, verbose: bool = False, variant: dict | None = None) -> dict:
@@ -90,14 +92,21 @@ def replay(run: dict, verbose: bool = False, variant: dict | None = None) -> dic
     speed = Speed(rates, probe.get("host", ""), probe.get("measured", ""), cores)
     nodes = run["nodes"]
     labels = {n["label"] for n in nodes}
-    estimates = first_estimates(ws, speed, labels)
+    estimates, demand, once = first_estimates(ws, speed, labels)
     order = [n for name in ws.pipeline.order() for n in ws.nodes[name] if n.label in labels]
     reads = {n.label: [u.label for up in n.stage.needs for u in ws.upstream(n, up)] for n in order}
     events = sorted([(n["started"], 0, n["label"]) for n in nodes] + [(n["ended"], 1, n["label"]) for n in nodes])
     start, end = events[0][0], max(n["ended"] for n in nodes)
     now = [start]
     progress = Progress(
-        estimates, workers=run["workers"], out=Discard(), clock=lambda: now[0], basis="", cores=speed.cores
+        estimates,
+        workers=run["workers"],
+        out=Discard(),
+        clock=lambda: now[0],
+        basis="",
+        cores=speed.cores,
+        demand=demand,
+        once=once,
     )
     progress.follow(reads)
     running: list[str] = []

@@ -10,7 +10,10 @@ and of convolutions from the models' widths, depths and token counts, GB of memo
 the frames and checkpoints it moves, interpreter work -- and the engine divides it by this
 machine's probed speed of each kind (engine/speed.py). So the guesses follow the machine (a 2.4x
 slower matmul is 2.4x more seconds) and the profile (real-size models, 2 steps instead of 100,
-five-episode stand-in suites), not the machine and profile they were first measured on.
+five-episode stand-in suites), not the machine and profile they were first measured on. A
+`Work` also says what the node occupies while it runs (its threads, child processes side by side)
+and what a worker process does once for whichever of its nodes needs it first
+(`first_in_process`: timm's import, a released checkpoint's sha256, which the process memoises).
 
 The constants below are the measured part: how much of the probe's peak each kind of node work
 reaches, and the interpreter work per step, batch or image of the tiny models (which do almost no
@@ -70,15 +73,26 @@ LM_EFFICIENCY = 1.3
 LM_EFFICIENCY_OF = {"pi05": 1.05}
 BACKWARD = 1.0  # the input gradient through a frozen stack costs about its forward
 LORA_BACKWARD = 1.2  # through the encoder with its LoRA (P2: 2.2 forwards in all, smoke 26d30bc)
-# the tiny models' interpreter work (their arithmetic is counted above): with it a cached training
-# cell is 13 s (smoke 26d30bc: 10-14 s), a cached evaluation about 3 s (1.2-4 s)
-STEP_MOP = {"smolvla": _py(0.038), "pi05": _py(0.0055)}  # a micro-batch's forward, backward, optimizer
+# The tiny models' interpreter work (their arithmetic is counted above), refitted per backbone on
+# the cached cells of the idle tour, smoke and calibration recordings (bench/eta_runs, 8-34 cells a
+# group): pi0.5's trainings took 15.6-15.9 s a cell on the tour and smoke and SmolVLA's 12.9-13.3,
+# where one estimate of 13.6 held both (pi0.5's micro-batches are 4x smaller, 4x as many); their
+# evaluations 2.2-2.5 and 2.8-2.9 s (calibration, 3x the windows: 4.2 and 5.5) against 3.0 and 4.9
+# for both: a tiny evaluation's build and cache opening, and each backbone's share of the
+# per-window work
+STEP_MOP = {"smolvla": _py(0.033), "pi05": _py(0.0105)}  # a micro-batch's forward, backward, optimizer
 SAMPLE_MOP = _py(0.0064)  # collating one window (cache rows, actions, the tokenizer)
 EVAL_BATCH_MOP = _py(0.01)  # a batch of validation windows, beyond its arithmetic
+EVAL_NODE_MOP = _py(1.5)
+EVAL_WINDOW_SHARE = {"smolvla": 1.4, "pi05": 0.83}
 PRETRAIN_SAMPLE_MOP = _py(0.025)  # a tiny base's native training: 0.025 s a sample
 ONLINE_IMAGE_MOP = _py(0.016)  # resizing, permuting and batching an image for an online pass (1.13 cached passes)
 NODE_MOP = _py(2.0)  # a node's imports, opening the frame cache, building a tiny policy
-ENCODER_BUILD_MOP = _py(3.0)  # building a random-weight timm encoder, its imports once (latency)
+# building timm encoders: timm's import and registry once per worker process (2.35 s on a cold
+# one, `Work.first_in_process`), then the weights' random initialisation, 13-15 ns a parameter on
+# one thread for each of the four candidates (SigLIP-B 1.23 s for 93M, RepViT-M1 0.07 s for 4.7M)
+TIMM_IMPORT_MOP = _py(2.35)
+INIT_MOP_PER_PARAM = _py(14e-9)
 # a planted-information rung's image (a colour mask and a small product, graft.rungs) and the
 # features stage's batching and writing of any image: the calibration's 8 rung caches of 2,304
 # images took 0.8-1.7 s each
@@ -107,6 +121,18 @@ def encoder_work(encoder: str, side: int, images: float) -> Work:
     if isinstance(arch, ConvNet):
         return Work(conv=images * arch.gflop(side) / CONV_EFFICIENCY)
     return Work(matmul=images * arch.gflop(side) / VIT_EFFICIENCY)
+
+
+def _builds(encoder: str) -> Work:
+    """Building a timm encoder: its random initialisation by its parameters (pretrained weights
+    loaded over it are not counted), timm's import once per worker process. A planted-information
+    rung builds no network."""
+    arch = ENCODERS.get(encoder)
+    if arch is None:
+        if _is_rung(encoder):
+            return Work()
+        arch = ENCODERS["dinov2_small"]  # a registry entry of unknown widths: a small ViT
+    return Work(python=arch.params() * INIT_MOP_PER_PARAM) + _timm_import()
 
 
 def _is_rung(encoder: str) -> bool:
@@ -177,8 +203,9 @@ def _lock_gb(repo_id: str, profile: str, suffix: str = "") -> float:
 
 # ---- the stages ---------------------------------------------------------------------------------
 def fetch_s(cell, cfg) -> Work:
-    """Synthetic suites are generated side by side (one child process each): the longest one; a hub
-    suite's files are re-hashed from the local copy (their bytes from the lock)."""
+    """Synthetic suites are generated side by side, one child process each on a core of its own
+    (`side_by_side`): the longest one; a hub suite's files are re-hashed from the local copy
+    (their bytes from the lock)."""
     each = []
     for spec in cfg.data.suites.values():
         if spec.kind == "synthetic":
@@ -187,11 +214,14 @@ def fetch_s(cell, cfg) -> Work:
         else:
             each.append(Work(copy=_lock_gb(spec.repo_id, cfg.name) / HASH_SHARE, python=NODE_MOP / 2))
     longest = max(each, key=lambda w: w.python + 20 * w.copy, default=Work())
-    return longest + Work(fixed_s=PROCESS_S + 3.0)
+    children = sum(spec.kind == "synthetic" for spec in cfg.data.suites.values())
+    started = Work(fixed_s=PROCESS_S + 3.0) if children else Work()  # a child's start and lerobot's writer
+    return (longest + started).side_by_side(children)
 
 
 def split_s(cell, cfg) -> Work:
-    return Work(python=NODE_MOP, fixed_s=1.0)
+    """Window starts and normalisation statistics of every suite: 0.3-0.8 s in every recording."""
+    return Work(python=_py(0.6))
 
 
 def frames_s(cell, cfg) -> Work:
@@ -205,7 +235,7 @@ def frames_s(cell, cfg) -> Work:
 def features_s(cell, cfg) -> Work:
     """One frozen pass of the cell's encoder over its suite's window-start frames, both cameras."""
     images = suite_size(cell.suite, cfg).starts * len(cfg.data.features.cameras)
-    work = encoder_work(cell.encoder, cfg.train.encoder_input, images)
+    work = encoder_work(cell.encoder, cfg.train.encoder_input, images) + _builds(cell.encoder)
     return (work + Work(python=NODE_MOP / 4 + images * CACHED_IMAGE_MOP)).on(cfg.features.threads)
 
 
@@ -214,10 +244,9 @@ def backbone_s(cell, cfg) -> Work:
     file; a released one, its checkpoint hashed against the lock."""
     pretrain = cfg.backbones[cell.backbone].pretrain
     if pretrain is None:
-        gb = _lock_gb(cfg.backbones[cell.backbone].variant, cfg.name, ".safetensors")
-        return Work(copy=gb / HASH_SHARE / len(cfg.data.suites), python=NODE_MOP / 4)  # hashed once, memoised
-    if pretrain.shipped:
-        return Work(python=_py(1.0), fixed_s=1.0)
+        return Work(python=NODE_MOP / 4) + _checkpoint_hash(cell.backbone, cfg)
+    if pretrain.shipped:  # the training data's digest and the file's sha256: 0.8-0.9 s in the tour
+        return Work(python=_py(0.9))
     return Work(python=NODE_MOP + pretrain.steps * pretrain.batch * PRETRAIN_SAMPLE_MOP)
 
 
@@ -228,11 +257,26 @@ def _prefix(p: Policy, cell, cfg, native: bool) -> int:
     return len(cfg.data.features.cameras) * (p.native_tokens if native else grid * grid) + p.text_tokens
 
 
-def _load_work(p: Policy) -> Work:
-    """Building the policy: a tiny one's imports and allocation; a released one's checkpoint moved in."""
+def _checkpoint_hash(backbone: str, cfg) -> Work:
+    """A locked checkpoint's files checked against the lock: once per worker process, which
+    memoises the digests (graftbench.remote), by the first of its nodes that opens it."""
+    variant = cfg.backbones[backbone].variant
+    gb = _lock_gb(variant, cfg.name, ".safetensors")
+    return Work().first_in_process(f"sha256 {variant}", Work(copy=gb / HASH_SHARE)) if gb else Work()
+
+
+def _timm_import() -> Work:
+    return Work().first_in_process("import timm", Work(python=TIMM_IMPORT_MOP))
+
+
+def _load_work(p: Policy, backbone: str, cfg) -> Work:
+    """Building the policy: a tiny one's imports and allocation; a released one's checkpoint moved
+    in (and hashed, if no node of this process did)."""
     if not p.real:
         return Work(python=NODE_MOP)
-    return Work(python=NODE_MOP * 2, copy=p.params() * 4 / 1e9 * LOAD_TRAFFIC)
+    # building lerobot's policy around the checkpoint: 2.7-3.9 s beyond the arithmetic and the load
+    # in the rehearsal-idle run's cached evaluations of either backbone (a warm worker's)
+    return Work(python=NODE_MOP * 1.5, copy=p.params() * 4 / 1e9 * LOAD_TRAFFIC) + _checkpoint_hash(backbone, cfg)
 
 
 def _arithmetic(gflop: float, p: Policy, cfg, backbone: str, tower: float = 0.0) -> Work:
@@ -262,12 +306,15 @@ def train_s(cell, cfg) -> Work:
     # the native connector trains behind the native tower (vision: native): no gradient into the
     # tower; native_tower's tokens pass the fixed interface, whose head trains: none either
     tower = len(cfg.data.features.cameras) * p.tower.gflop(p.tower_side) if native else 0.0
-    work = _load_work(p) + Work(python=micro_batches * STEP_MOP[cell.backbone] + samples * SAMPLE_MOP)
+    work = _load_work(p, cell.backbone, cfg) + Work(
+        python=micro_batches * STEP_MOP[cell.backbone] + samples * SAMPLE_MOP
+    )
     work = work + _arithmetic(samples * stack * (1 + BACKWARD), p, cfg, cell.backbone, tower=samples * tower)
     if not native and not cacheable(cell.protocol)[0]:
         images = samples * len(cfg.data.features.cameras)
         online = encoder_work(cell.encoder, cfg.train.encoder_input, images)
         work = work + online * ((1 + LORA_BACKWARD) if proto.lora else 1.0) + Work(python=images * ONLINE_IMAGE_MOP)
+        work = work + _builds(cell.encoder)
     return work.on(cfg.train.threads)
 
 
@@ -283,24 +330,27 @@ def evaluate_s(cell, cfg) -> Work:
     prefix, chunk = _prefix(p, cell, cfg, native), cfg.split.chunk
     per_window = p.lm.gflop(prefix) + FLOW_STEPS * p.expert.gflop(chunk, prefix + chunk)
     tower = cameras * p.tower.gflop(p.tower_side) if native else 0.0
-    work = _load_work(p) + Work(python=batches * EVAL_BATCH_MOP + windows * SAMPLE_MOP)
+    loop = Work(python=batches * EVAL_BATCH_MOP + windows * SAMPLE_MOP)
+    if p.real:
+        work = _load_work(p, cell.backbone, cfg) + loop
+    else:
+        work = Work(python=EVAL_NODE_MOP) + loop * EVAL_WINDOW_SHARE.get(cell.backbone, 1.0)
     work = work + _arithmetic(windows * per_window, p, cfg, cell.backbone, tower=windows * tower)
     if not native and not cacheable(cell.protocol)[0]:
         images = windows * cameras
-        work = (
-            work + encoder_work(cell.encoder, cfg.train.encoder_input, images) + Work(python=images * ONLINE_IMAGE_MOP)
-        )
+        online = encoder_work(cell.encoder, cfg.train.encoder_input, images) + _builds(cell.encoder)
+        work = work + online + Work(python=images * ONLINE_IMAGE_MOP)
     return work.on(cfg.train.threads)
 
 
 def latency_s(cell, cfg) -> Work:
     """`iterations` + `warmup` batch-1 forwards of every candidate encoder at `size`, each encoder
-    built first."""
+    built first with random weights (timm's import: once per worker process)."""
     lat = cfg.latency
     names = [e for e in cfg.encoders if e != "native"]
-    work = Work(python=ENCODER_BUILD_MOP * (1 + len(names)))
+    work = Work(python=NODE_MOP / 4)
     for name in names:
-        work = work + encoder_work(name, lat.size, lat.iterations + lat.warmup)
+        work = work + _builds(name) + encoder_work(name, lat.size, lat.iterations + lat.warmup)
     return work.on(lat.threads)
 
 

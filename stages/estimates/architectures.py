@@ -26,13 +26,22 @@ class ViT:
         layer = 2 * n * (4 * d * d + 2 * d * self.mlp) + 4 * n * n * d
         return (embed + self.depth * layer) / 1e9
 
+    def params(self) -> float:
+        """Parameters of the patch embedding and the layers (norms, biases and a head left out)."""
+        d = self.width
+        return 3 * self.patch**2 * d + self.depth * (4 * d * d + 2 * d * self.mlp)
+
 
 @dataclass(frozen=True)
 class ConvNet:
     gflop_224: float  # one image's forward at 224 px (timm's GMACs x 2)
+    params_m: float  # millions of parameters, as timm builds it without its classifier
 
     def gflop(self, side: int) -> float:
         return self.gflop_224 * (side / 224) ** 2
+
+    def params(self) -> float:
+        return self.params_m * 1e6
 
 
 @dataclass(frozen=True)
@@ -62,8 +71,8 @@ class Decoder:
 ENCODERS = {
     "siglip_base": ViT(768, 12, 3072, 16),
     "dinov2_small": ViT(384, 12, 1536, 14, extra_tokens=1),
-    "fastvit_sa12": ConvNet(2 * 1.9 * (224 / 256) ** 2),  # timm: 1.9 GMACs at 256 px
-    "repvit_m1": ConvNet(2 * 0.8),  # timm: 0.8 GMACs at 224 px
+    "fastvit_sa12": ConvNet(2 * 1.9 * (224 / 256) ** 2, 10.6),  # timm: 1.9 GMACs at 256 px
+    "repvit_m1": ConvNet(2 * 0.8, 4.7),  # timm: 0.8 GMACs at 224 px
 }
 
 

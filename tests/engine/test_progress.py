@@ -8,7 +8,14 @@ import math
 
 import pytest
 
-from graftbench.engine.progress import DEFAULT_S, NODE_OVERHEAD_S, OVERALL_PRIOR_SHARE, STAGE_PRIOR_NODES, Progress
+from graftbench.engine.progress import (
+    DEFAULT_S,
+    IN_PROCESS_OVERHEAD_S,
+    NODE_OVERHEAD_S,
+    OVERALL_PRIOR_SHARE,
+    STAGE_PRIOR_NODES,
+    Progress,
+)
 
 
 def test_estimates_come_from_the_nodes_own_history_then_the_stage_median():
@@ -64,7 +71,7 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
     p.finished("fetch")  # three times its guess: a guess says nothing about the machine
     overall, stages = p.ratios()
     assert overall == 1.0 and stages["fetch"] == 3.0
-    assert p.left_s() == 50.0 + 5 * NODE_OVERHEAD_S
+    assert p.left_s() == pytest.approx(50.0 + 5 * IN_PROCESS_OVERHEAD_S)  # one worker: in this process
     for i in range(2):  # the train cells take twice their estimate on this machine
         p.started([f"train[{i}]"])
         clock.now += 20.0
@@ -79,7 +86,7 @@ def test_stage_ratios_correct_the_estimates_from_finished_nodes():
     )
     assert 1 < overall < stages["train"] < 2
     # two train cells at the train ratio, the evaluation (no node of its own yet) at the overall one
-    assert p.left_s() == pytest.approx(20 * stages["train"] + 10 * overall + 3 * NODE_OVERHEAD_S)
+    assert p.left_s() == pytest.approx(20 * stages["train"] + 10 * overall + 3 * IN_PROCESS_OVERHEAD_S)
     assert p.share_done() == 50 / 80
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from graftbench.engine import speed
-from graftbench.engine.progress import Discard, Progress
+from graftbench.engine.progress import IN_PROCESS_OVERHEAD_S, NODE_OVERHEAD_S, Discard, Progress
 from graftbench.engine.speed import Speed, Work
 
 REF = {"matmul": 80.0, "matmul_bf16": 2.0, "conv": 40.0, "copy": 10.0, "python": 40.0}
@@ -101,7 +101,8 @@ def test_the_line_shows_a_range_while_unsure_and_drops_it_once_sure():
     # the estimate alone; both keep the "~X left" that bench/smoke_matrix.py reads
     assert "left (" in early_line and "left (" not in late_line
     p = Progress(first, workers=1, out=Discard(), clock=Clock(), basis="", cores=1)
-    assert "~7m00s left (5m02s-9m44s)" in p.line()  # 400 s of work, 40 x 0.5 s between nodes
+    # 400 s of work and 40 x 0.05 s between nodes (one worker: they run in this process)
+    assert "~6m42s left (4m49s-9m19s)" in p.line()
 
 
 def test_the_first_line_says_which_speed_the_guesses_assume(tmp_path):
@@ -116,8 +117,34 @@ def test_the_first_line_says_which_speed_the_guesses_assume(tmp_path):
 
 def test_more_workers_than_cores_share_them():
     p = Progress({"a": 10.0, "b": 10.0}, workers=2, out=Discard(), clock=Clock(), basis="", cores=1)
-    assert p.share(2) == 0.5 and p.share(1) == 1.0
+    assert p.share(["a", "b"]) == 0.5 and p.share(["a"]) == 1.0
     assert p.left_s() == pytest.approx(2 * (10.0 + 0.5))  # both side by side, each at half a core
+
+
+def test_a_nodes_demand_is_its_threads_within_the_cores_or_its_child_processes():
+    """The cores a node occupies are those `Speed.seconds` assumed it ran on."""
+    assert speed.demand(Work(matmul=1.0).on(2), cores=2) == 2.0
+    assert speed.demand(Work(matmul=1.0).on(2), cores=0.8) == 1.0  # its seconds are one thread's
+    assert speed.demand(Work(python=1.0).side_by_side(2), cores=0.8) == 2.0  # two processes all the same
+    assert (Work(python=1.0).side_by_side(2) + Work(copy=1.0)).processes == 2
+    assert speed.demand(12.0, cores=2) == 1.0  # a plain number of seconds
+
+
+def test_a_node_of_two_child_processes_takes_two_cores():
+    """Two cores: `fetch` generates two suites in two child processes (demand 2) beside a one-core
+    `latency`. Side by side they want 3 cores, so both run at 2/3 until `latency` is done; counted
+    as one core each they would not slow at all."""
+    clock = Clock()
+    estimates, demand = {"fetch": 30.0, "latency": 10.0}, {"fetch": 2.0}
+    p = Progress(estimates, workers=2, out=Discard(), clock=clock, basis="", cores=2, demand=demand)
+    assert p.share(["fetch", "latency"]) == pytest.approx(2 / 3)
+    # latency's 10.5 s (with a node's overhead) at 2/3, then fetch's last 19.5 s alone
+    assert p.left_s() == pytest.approx(10.5 * 1.5 + (30.5 - 10.5))
+    p.started(["fetch", "latency"])
+    clock.now = 15.0
+    p.finished("latency")
+    assert p.measured["latency"] == pytest.approx(10.0)  # 15 s at 2/3 of the speed it assumed
+    assert p.share(["fetch"]) == 1.0
 
 
 def test_a_node_that_runs_alone_is_not_slowed_by_the_other_worker():
@@ -296,3 +323,26 @@ def test_the_probe_times_its_repetitions_by_the_threads_cpu_clock():
     # the loop takes about 2 ms here: timed by the wall, the waiting one would read about a quarter
     # of the other; by the thread's clock it reads 0.6-0.8 of it (waking costs some CPU time)
     assert waiting > 0.45 * alone
+
+
+def test_once_per_process_work_is_paid_by_the_first_node_holding_it_on_each_worker():
+    """A checkpoint's sha256, memoised by the process that computed it, is charged to the first node
+    holding its key on each worker: with one worker `b[1]` pays it and `b[2]` does not (the
+    rehearsal's second backbone node took 0.0 s where half the hash had been guessed); with two
+    side by side, each hashes."""
+    clock = Clock()
+    once = {"b[1]": {"sha256 x": 12.0}, "b[2]": {"sha256 x": 12.0}}
+    p = Progress({"b[1]": 1.0, "b[2]": 1.0}, workers=1, out=Discard(), clock=clock, basis="", cores=1, once=once)
+    p.follow({"b[1]": [], "b[2]": ["b[1]"]})
+    assert p.left_s() == pytest.approx(12.0 + 2 * (1.0 + IN_PROCESS_OVERHEAD_S))
+    p.started(["b[1]"])
+    assert p.first["b[1]"] == 13.0 and p.paid == {"sha256 x": 1}
+    clock.now = 13.0
+    p.finished("b[1]")
+    assert p.measured["b[1]"] == pytest.approx(13.0)  # its estimate held the hash: the machine is as guessed
+    assert p.ratios()[0] == pytest.approx(1.0)
+    assert p.left_s() == pytest.approx(1.0 + IN_PROCESS_OVERHEAD_S)  # b[2] finds the digest memoised
+    assert p.share_done() == pytest.approx(13.0 / 14.0)
+    two = Progress({"b[1]": 1.0, "b[2]": 1.0}, workers=2, out=Discard(), clock=Clock(), basis="", cores=2, once=once)
+    assert two.left_s() == pytest.approx(13.0 + NODE_OVERHEAD_S)
+    assert two.share_done() == 0.0

@@ -45,3 +45,37 @@ def test_a_rungs_feature_cache_is_expected_to_take_seconds(tmp_path):
     smoke = Workspace(ROOT, "smoke", store_root=tmp_path / "smoke")
     siglip = Planner(smoke).estimates(["features"], [], set())["features[suite=spatial,encoder=siglip_base]"]
     assert siglip > 20 * max(est.values())
+
+
+def test_fetch_occupies_a_core_for_each_synthetic_suite_it_generates(tmp_path):
+    """The tour's fetch generates its two synthetic suites in two child processes at once: the line
+    counts it as two cores beside the latency node (engine/progress.py `demand`)."""
+    planner = Planner(Workspace(ROOT, "tour", store_root=tmp_path / "store"))
+    planner.estimates(["fetch", "latency"], [], set())
+    assert planner.demand == {"fetch": 2.0, "latency": 1.0}
+
+
+def test_latency_builds_networks_by_their_parameters_and_no_rung(tmp_path):
+    """Each candidate is built with random weights at about 14 ns a parameter (SigLIP-B's 93M: 1.2 s)
+    and a planted-information rung builds nothing: calibration's latency, all rungs, took 5 s, and
+    counting every encoder as a 3 s build had guessed 24 s."""
+    calibration = Planner(Workspace(ROOT, "calibration", store_root=tmp_path / "c")).estimates(["latency"], [], set())
+    tour = Planner(Workspace(ROOT, "tour", store_root=tmp_path / "t")).estimates(["latency"], [], set())
+    assert calibration["latency"] < 6 < tour["latency"]
+
+
+def test_a_released_checkpoint_is_hashed_once_per_worker_process(tmp_path):
+    """The rehearsal's pi0.5 checkpoint: its sha256 is work its process does once (`Work.once`), for
+    whichever node opens it first -- the backbone node or a cell -- not a share of it per suite."""
+    from graftbench.engine.speed import first_guess
+    from stages import estimates
+
+    ws = Workspace(ROOT, "rehearsal", store_root=tmp_path / "store")
+    cfg = ws.profile.typed
+    node = next(n for n in ws.nodes["backbone"] if n.cell.backbone == "pi05")
+    cell = next(n for n in ws.nodes["train"] if n.cell.backbone == "pi05").cell
+    backbone = first_guess(estimates.backbone_s, node.cell, cfg, None)
+    train = first_guess(estimates.train_s, cell, cfg, None)
+    (key, hashing), *_ = backbone.once.items()
+    assert key.startswith("sha256 ") and train.once == {key: hashing}
+    assert hashing > 5 * backbone.seconds  # 14.5 GB read once: the node's own work is its checks

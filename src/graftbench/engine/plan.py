@@ -27,12 +27,12 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from . import matrix as mx
+from . import speed
 from .config import ConfigError
 from .errors import StoreError
 from .hashing import code_digests, glob_files, sha256_json
 from .nodes import load_object
 from .progress import Progress
-from .speed import first_estimate
 from .store import Manifest, manifest_inputs_digest
 
 if TYPE_CHECKING:
@@ -61,6 +61,11 @@ class Planner:
     def __init__(self, ws: Workspace):
         self.ws = ws
         self._code: dict[str, dict] = {}
+        # of the nodes `estimates` expects, from their stages' estimate functions: {label: cores a
+        # node occupies while it runs} (its threads, its child processes; 1 without one), and
+        # {label: {key: seconds}} of what a worker process does once for the first node needing it
+        self.demand: dict[str, float] = {}
+        self.once: dict[str, dict[str, float]] = {}
 
     # ---- what a key covers -------------------------------------------------------------------
     def code(self, spec: StageSpec) -> dict:
@@ -207,6 +212,7 @@ class Planner:
         computed here: a no-op run must stay cheap, so "expected to compute" is a guess from the
         node's last manifest (its params and code); the run itself calls `assess`."""
         labels, previous, stage_times = {}, {}, {}
+        cores = speed.usable_cores()
         for name in names:
             spec = self.ws.pipeline.stages[name]
             for node in self.ws.nodes[name]:
@@ -219,14 +225,20 @@ class Planner:
                     labels[node.label] = name
                     if wall is not None:
                         previous[node.label] = wall
-                    elif spec.estimate:
+                    if spec.estimate:
                         fn = load_object(spec.estimate, self.ws.root, f"stages.{name}.estimate")
                         # the whole typed profile: an estimate needs sizes its stage reads through
                         # its inputs (a suite's frames), and no estimate is part of a key;
-                        # its Work is divided by this machine's probed speed (engine/speed.py)
+                        # its Work is divided by this machine's probed speed (engine/speed.py),
+                        # which a node with a recorded time does not need (no probe on a re-run)
                         typed = self.ws.profile.typed
                         cfg = typed if typed is not None else self.ws.config_slice(node)
-                        previous[node.label] = first_estimate(fn, node.cell, cfg, self.ws.store.root)
+                        if wall is None:
+                            guess = speed.first_guess(fn, node.cell, cfg, self.ws.store.root)
+                            previous[node.label], self.demand[node.label] = guess.seconds, guess.cores
+                            self.once[node.label] = guess.once or {}
+                        else:  # its recorded time holds what its process did once, if it did
+                            self.demand[node.label] = speed.demand(fn(node.cell, cfg), cores)
         return Progress.estimate(stage_times, previous, labels)
 
     def _looks_fresh(self, node: Node, old: Manifest) -> bool:

@@ -21,12 +21,20 @@ window than in the next), so the line corrects them from the nodes that have fin
   the workers: the nodes still to run are list-scheduled on the workers in the runner's order
   (longest path to the end first, each once its upstream nodes are done, `follow`), and a running
   node is expected to need its corrected estimate less the time it has run, and each node still to
-  start `NODE_OVERHEAD_S` more;
-* more workers than cores (`taskset`, a CPU quota: engine/speed.py `usable_cores`) share them:
-  while n nodes run on c cores each gets min(1, c / n) of a core. A node's measured seconds are
-  counted at a whole core (the wall time times the share it had, moment by moment), and the
+  start `NODE_OVERHEAD_S` more (`IN_PROCESS_OVERHEAD_S` with one worker, whose nodes run in
+  this process);
+* what a worker process does once (`once`: timm's import, a checkpoint's sha256 that the process
+  memoises) is charged to the first node holding its key on each worker, when it starts, and in
+  the schedule of what is left to the first such nodes still to come;
+* nodes that want more cores than there are (`taskset`, a CPU quota: engine/speed.py
+  `usable_cores`) share them: each node wants the cores its estimate assumed (`demand`: one, its
+  threads, or its child processes side by side), and while the nodes running want D of c cores
+  each runs at min(1, c / D) of the speed its estimate assumed. A node's measured seconds are
+  counted at that speed (the wall time times the share it had, moment by moment), and the
   schedule of what is left runs each node at the share it will have: 0.8 of a core is 0.8x
-  speed for a node that runs alone and 0.4x for each of two side by side;
+  speed for a one-core node that runs alone and 0.4x for each of two side by side, and a node
+  generating two suites in two child processes beside a one-core node on two cores slows both
+  to 2/3;
 * how sure: the relative spread `spread()` of the time left, from `FIRST_SPREAD` (the first
   guesses' error) shrinking as informed work finishes, plus the spread of the stage ratios seen so
   far for the work of stages that have not finished a node; while it is above `SURE_SPREAD` the line
@@ -65,11 +73,14 @@ STAGE_SPREAD = 0.25  # how far a stage's own ratio is taken to stray from the ov
 SURE_SPREAD = 0.1
 # a running node past its corrected estimate is expected to need this share of it again
 OVERDUE_SHARE = 0.1
-# seconds a worker spends between two nodes (dispatch, the manifest, hashing and publishing the
-# outputs), which no node's own time holds: on the cold smoke run (26d30bc) the two workers' slots
-# held 2 x 1,332 s, the nodes 2,542 s, the stages that leave one worker idle (frames, the report)
-# about 46 s, so 0.48 s a node for 160 nodes; it is 3-5% of a run of 10-15 s nodes
+# seconds a worker process spends between two nodes (dispatch, rebuilding the workspace and
+# re-checking the key, the manifest, publishing the outputs), which no node's own time holds: on
+# the cold smoke run (26d30bc) the two workers' slots held 2 x 1,332 s, the nodes 2,542 s, the
+# stages that leave one worker idle (frames, the report) about 46 s, so 0.48 s a node for 160
+# nodes; it is 3-5% of a run of 10-15 s nodes. With one worker the nodes run in the submitting
+# process, back to back: the rehearsal-idle recording's 50 gaps held 1.7 s in all
 NODE_OVERHEAD_S = 0.5
+IN_PROCESS_OVERHEAD_S = 0.05
 
 
 def _shrunk(measured: float, first: float, prior: float, toward: float) -> float:
@@ -121,9 +132,19 @@ class Progress:
         quiet: bool = False,
         clock=None,
         basis: str | None = None,
-        cores: int | None = None,
+        cores: float | None = None,
+        demand: dict[str, float] | None = None,
+        once: dict[str, dict[str, float]] | None = None,
     ):
         self.estimates = dict(estimates)  # node label -> expected seconds, for nodes still to compute
+        # node label -> the cores it occupies while it runs (its threads, its child processes; 1
+        # when not given), as its estimate assumed them
+        self.demand = dict(demand or {})
+        # node label -> {key: seconds} of what a worker process does once (an import, a memoised
+        # checkpoint hash): charged to the first node holding the key on each of the workers, when
+        # it starts (`paid`: how many have); not part of `first` until then
+        self.once = {label: dict(keys) for label, keys in (once or {}).items() if keys}
+        self.paid: dict[str, int] = {}
         self.first = dict(estimates)  # the first estimates of every node planned (the work's share)
         self.guessed = {label for label, s in estimates.items() if s == DEFAULT_S}  # no history, no function
         self.workers = max(1, workers)
@@ -169,7 +190,12 @@ class Progress:
         now = self._advance()
         self.running = [label for label in labels if label not in self.done]
         for label in self.running:
-            self.began.setdefault(label, now)
+            if label not in self.began:
+                self.began[label] = now
+                cost = self._pays(label, self.paid)
+                if cost and label in self.estimates:
+                    self.first[label] += cost
+                    self.estimates[label] += cost
         if self.tty:  # in a log, one line per finished node is enough
             self._show()
 
@@ -192,15 +218,17 @@ class Progress:
             self.first.pop(label, None)
 
     # ---- the estimate ---------------------------------------------------------------------------
-    def share(self, running: int) -> float:
-        """The share of a core each of `running` nodes side by side gets (1 with cores to spare)."""
-        return min(1.0, self.cores / running) if self.cores and running > 0 else 1.0
+    def share(self, running) -> float:
+        """The share of the speed its estimate assumed that each of the `running` nodes side by side
+        gets: 1 while their demands fit in the cores, else cores / the demands."""
+        wanted = sum(self.demand.get(label, 1.0) for label in running)
+        return min(1.0, self.cores / wanted) if self.cores and wanted > 0 else 1.0
 
     def _advance(self) -> float:
         """Credit each running node with the time since the last event at its share of a core."""
         now = self.clock()
         if self.running and now > self._last:
-            credit = (now - self._last) * self.share(len(self.running))
+            credit = (now - self._last) * self.share(self.running)
             for label in self.running:
                 self.effective[label] = self.effective.get(label, 0.0) + credit
         self._last = max(self._last, now)
@@ -259,6 +287,33 @@ class Progress:
         guessed = sum(s for label, s in self.estimates.items() if label in self.guessed) / left
         return math.sqrt(machine**2 + (unseen * max(seen, STAGE_SPREAD / 2)) ** 2 + guessed**2)
 
+    def _pays(self, label: str, paid: dict[str, int]) -> float:
+        """Seconds of once-per-process work that `label` does as it starts, counted into `paid`:
+        each key's first node on each worker pays it."""
+        cost = 0.0
+        for key, seconds in self.once.get(label, {}).items():
+            if paid.get(key, 0) < self.workers:
+                paid[key] = paid.get(key, 0) + 1
+                cost += seconds
+        return cost
+
+    def _once_left(self) -> float:
+        """Seconds of once-per-process work still to be paid by the nodes left."""
+        holders: dict[str, tuple[int, float]] = {}
+        for label in self.estimates:
+            if label not in self.began:
+                for key, seconds in self.once.get(label, {}).items():
+                    count, _ = holders.get(key, (0, 0.0))
+                    holders[key] = (count + 1, seconds)
+        return sum(
+            seconds * min(count, max(0, self.workers - self.paid.get(key, 0)))
+            for key, (count, seconds) in holders.items()
+        )
+
+    def node_overhead(self) -> float:
+        """Seconds between two nodes on a worker: a worker process's, or the submitting process's."""
+        return NODE_OVERHEAD_S if self.workers > 1 else IN_PROCESS_OVERHEAD_S
+
     def left_s(self) -> float:
         self._advance()
         need = self.expected()
@@ -298,22 +353,25 @@ class Progress:
                 path[label] = need[label] + max((longest(d) for d in below.get(label, ())), default=0.0)
             return path[label]
 
-        need = {label: s + (0.0 if label in running else NODE_OVERHEAD_S) for label, s in need.items()}
+        overhead = self.node_overhead()
+        need = {label: s + (0.0 if label in running else overhead) for label, s in need.items()}
         active = dict(running)  # label -> seconds at a whole core it has left
         waiting = {label: set(ups) for label, ups in deps.items() if label not in running}
         ready = [(-longest(label), label) for label, ups in waiting.items() if not ups]
         heapq.heapify(ready)
+        paid, machine = dict(self.paid), self.ratios()[0]
         now = 0.0
         while True:
             while len(active) < self.workers and ready:
                 _, label = heapq.heappop(ready)
                 waiting.pop(label, None)
-                active[label] = need[label]
+                active[label] = need[label] + self._pays(label, paid) * machine
             if not active:
                 return now
+            share = self.share(active)
             label = min(active, key=active.__getitem__)
             step = active.pop(label)
-            now += step / self.share(len(active) + 1)
+            now += step / share
             for other in active:
                 active[other] -= step
             for child in below.get(label, ()):
@@ -325,7 +383,7 @@ class Progress:
 
     def share_done(self) -> float:
         """The share of the run's first-estimated work that has finished."""
-        total = sum(self.first.values())
+        total = sum(self.first.values()) + self._once_left()
         return sum(self.first.get(label, 0.0) for label in self.done) / total if total else 1.0
 
     def line(self) -> str:

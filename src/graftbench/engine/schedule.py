@@ -121,7 +121,18 @@ class Scheduler:
         wait for one to finish, repeat (stdlib graphlib keeps the count of what each node waits for)."""
         ws = self.ws
         shown = int(workers or ws.local_workers()) if executor == "local" else len(self.estimates) or 1
-        self.progress = None if self.dry_run else Progress(self.estimates, shown, self.out, quiet=ws.quiet)
+        self.progress = (
+            None
+            if self.dry_run
+            else Progress(
+                self.estimates,
+                shown,
+                self.out,
+                quiet=ws.quiet,
+                demand=self.planner.demand,
+                once=self.planner.once,
+            )
+        )
         runner = make_executor(
             executor, ws, run_node_job, self._run_here, workers, out=self.out, progress=self.progress
         )

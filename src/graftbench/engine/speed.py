@@ -31,6 +31,7 @@ import platform
 import socket
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 from .stamp import cpu_model
 
@@ -51,19 +52,51 @@ class Work:
     python: float = 0.0
     fixed_s: float = 0.0
     threads: int = 1  # intra-op threads of the node's arithmetic (matmul, conv)
+    # child processes the node runs side by side, each on a core of its own (the work above is the
+    # longest one's): what the node takes of the machine while it runs, beside the other nodes
+    processes: int = 1
+    # work a worker process does once, for whichever of its nodes needs it first, by what it is:
+    # ((key, Work), ...), e.g. an import, or a checkpoint's sha256 that the process memoises. Not
+    # in `Speed.seconds`: the progress line charges it to the first nodes that hold the key
+    once: tuple = ()
 
     def __add__(self, other: Work) -> Work:
         summed = {f: getattr(self, f) + getattr(other, f) for f in _AMOUNTS}
-        return Work(**summed, threads=max(self.threads, other.threads))
+        once = tuple({**dict(self.once), **dict(other.once)}.items())
+        return Work(
+            **summed,
+            threads=max(self.threads, other.threads),
+            processes=max(self.processes, other.processes),
+            once=once,
+        )
 
     def __mul__(self, k: float) -> Work:
-        return Work(**{f: getattr(self, f) * k for f in _AMOUNTS}, threads=self.threads)
+        # k times the node's own work; what a process does once stays once
+        scaled = {f: getattr(self, f) * k for f in _AMOUNTS}
+        return Work(**scaled, threads=self.threads, processes=self.processes, once=self.once)
 
     __rmul__ = __mul__
 
     def on(self, threads: int) -> Work:
         """The same work, its arithmetic spread over `threads` intra-op threads."""
         return dataclasses.replace(self, threads=max(1, int(threads)))
+
+    def side_by_side(self, processes: int) -> Work:
+        """The same work, the longest of `processes` child processes that run at once."""
+        return dataclasses.replace(self, processes=max(1, int(processes)))
+
+    def first_in_process(self, key: str, work: Work) -> Work:
+        """This work, and `work` done by whichever node of a worker process needs `key` first."""
+        return dataclasses.replace(self, once=tuple({**dict(self.once), key: work}.items()))
+
+
+def demand(work, cores: float) -> float:
+    """The cores `work` occupies while it runs on a machine of `cores`, as `Speed.seconds` assumed
+    them: its threads (no more than the machine's whole cores), or its child processes. A plain
+    number of seconds: one."""
+    if not isinstance(work, Work):
+        return 1.0
+    return float(max(work.processes, min(work.threads, max(1, int(cores)))))
 
 
 _AMOUNTS = ("matmul", "matmul_bf16", "conv", "copy", "python", "fixed_s")
@@ -89,6 +122,9 @@ class Speed:
         arithmetic = sum(getattr(work, kind) / self.rates[kind] for kind in ("matmul", "matmul_bf16", "conv"))
         serial = work.copy / self.rates["copy"] + work.python / self.rates["python"]
         return work.fixed_s + arithmetic / parallel + serial
+
+    def demand(self, work) -> float:
+        return demand(work, self.cores)
 
     def describe(self) -> str:
         r = self.rates
@@ -168,23 +204,40 @@ def last() -> Speed | None:
 _REFERENCE: list[dict] = []  # the probe readings the estimate module's constants were fitted at
 
 
-def first_estimate(fn, cell, cfg, store_root: Path | None, speed: Speed | None = None) -> float:
-    """Seconds of a node on this machine from its stage's estimate function: the `Work` it returns
-    divided by this machine's speed (`speed`, else the store's cached probe; a number it returns is
-    taken as seconds). An estimate module may name the probe readings its constants were fitted at
-    (`REFERENCE`), for the progress line."""
+class Guess(NamedTuple):
+    """A node's first guess: seconds at this machine's speed, the cores it occupies meanwhile, and
+    {key: seconds} of what a worker process does once (`Work.once`)."""
+
+    seconds: float
+    cores: float = 1.0
+    once: dict | None = None
+
+
+def first_guess(fn, cell, cfg, store_root: Path | None, speed: Speed | None = None) -> Guess:
+    """A node's first guess from its stage's estimate function: the `Work` it returns divided by
+    this machine's speed (`speed`, else the store's cached probe), and the cores that work
+    occupies (`Speed.demand`); a number it returns is taken as seconds on one core. An estimate
+    module may name the probe readings its constants were fitted at (`REFERENCE`), for the
+    progress line."""
     import sys
 
     work = fn(cell, cfg)
     if not isinstance(work, Work):
-        return float(work)
+        return Guess(float(work))
     reference = getattr(sys.modules.get(getattr(fn, "__module__", "")), "REFERENCE", None)
     if isinstance(reference, dict):
         _REFERENCE[:] = [reference]
     if speed is not None:
         _LAST[:] = [speed]
-        return speed.seconds(work)
-    return machine(store_root).seconds(work)
+    else:
+        speed = machine(store_root)
+    once = {key: speed.seconds(part) for key, part in work.once}
+    return Guess(speed.seconds(work), speed.demand(work), once)
+
+
+def first_estimate(fn, cell, cfg, store_root: Path | None, speed: Speed | None = None) -> float:
+    """The seconds of `first_guess`."""
+    return first_guess(fn, cell, cfg, store_root, speed).seconds
 
 
 def basis() -> str | None:
