@@ -32,8 +32,10 @@ the variants; and each replay's error at 10%.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
+import shutil
 import sys
 import tempfile
 from datetime import datetime
@@ -53,9 +55,12 @@ MACHINES = ("steady", "loaded")
 
 
 def workspace(profile: str):
+    """The profile's workspace over an empty store that is removed when this process exits."""
     from graftbench.engine.workspace import Workspace
 
-    return Workspace(ROOT, profile, store_root=Path(tempfile.mkdtemp(prefix="graftbench-replay-")))
+    store = tempfile.mkdtemp(prefix="graftbench-replay-")
+    atexit.register(shutil.rmtree, store, True)
+    return Workspace(ROOT, profile, store_root=Path(store))
 
 
 def first_estimates(ws, speed, labels: set[str]) -> tuple[dict, dict, dict]:
