@@ -254,9 +254,9 @@ class Progress:
                 stages[stage] = _shrunk(measured, first, STAGE_PRIOR_NODES * first / len(labels), overall)
         return overall, stages
 
-    def expected(self) -> dict[str, float]:
-        """{label: corrected seconds} of every node still to compute."""
-        overall, stages = self.ratios()
+    def expected(self, ratios: tuple[float, dict[str, float]] | None = None) -> dict[str, float]:
+        """{label: corrected seconds} of every node still to compute (at `ratios`, else this moment's)."""
+        overall, stages = ratios or self.ratios()
         return {label: s * stages.get(stage_of(label), overall) for label, s in self.estimates.items()}
 
     def spread(self) -> float:
@@ -316,15 +316,16 @@ class Progress:
 
     def left_s(self) -> float:
         self._advance()
-        need = self.expected()
+        ratios = self.ratios()
+        need = self.expected(ratios)
         running = {}
         for label in self.running:
             if label in need:
                 ran = self.effective.get(label, 0.0)
                 running[label] = max(need[label] - ran, OVERDUE_SHARE * need[label])
-        return self._schedule(need, running)
+        return self._schedule(need, running, ratios[0])
 
-    def _schedule(self, need: dict[str, float], running: dict[str, float]) -> float:
+    def _schedule(self, need: dict[str, float], running: dict[str, float], machine: float = 1.0) -> float:
         """Length of a list schedule of the nodes left on the workers, longest path first (without
         `follow`, as if no node waited for another), the nodes side by side sharing the cores.
         `need` and `running` (what a running node has left) are seconds at a whole core."""
@@ -359,7 +360,7 @@ class Progress:
         waiting = {label: set(ups) for label, ups in deps.items() if label not in running}
         ready = [(-longest(label), label) for label, ups in waiting.items() if not ups]
         heapq.heapify(ready)
-        paid, machine = dict(self.paid), self.ratios()[0]
+        paid = dict(self.paid)  # once-per-process work, paid at the machine's overall ratio
         now = 0.0
         while True:
             while len(active) < self.workers and ready:
